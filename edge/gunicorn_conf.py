@@ -1,0 +1,27 @@
+"""gunicorn settings of the edge server in production (README, "Edge server").
+
+    .venv/bin/gunicorn -c python:edge.gunicorn_conf 'edge:create_app()'
+
+Each worker loads the model once (no preload: torch's thread pools do not survive a fork).
+Everything can be overridden on the command line or by the EDGE_BIND / EDGE_WORKERS variables.
+"""
+
+from __future__ import annotations
+
+import os
+
+from edge.gunicorn_errors import install_json_errors
+
+bind = os.environ.get("EDGE_BIND", "127.0.0.1:8080")  # loopback unless told otherwise
+workers = int(os.environ.get("EDGE_WORKERS", "2"))
+worker_class = "sync"
+timeout = 30  # a request takes ~0.2 s; a worker silent for 30 s is killed and replaced
+graceful_timeout = 10
+# bounds on what a client may send before the app sees it (gunicorn answers these itself)
+limit_request_line = 4094
+limit_request_fields = 50
+limit_request_field_size = 8190
+# one torch thread per worker: two workers fill two cores without oversubscribing them
+os.environ.setdefault("EDGE_TORCH_THREADS", "1")
+
+install_json_errors()

@@ -1,0 +1,55 @@
+"""The JSON error body of DESIGN.md section 5 for the errors gunicorn answers itself.
+
+gunicorn refuses a malformed or oversized request (request line too long, bad header, bad
+method) before the app runs, and answers with an HTML page of its own. Clients of the edge
+server expect `{"error": {"code", "message", "request_id"}}` for every failure, so the config
+file swaps gunicorn's one writer of those pages (`gunicorn.util.write_error`, called by
+`Worker.handle_error`) for one that writes the JSON body.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import uuid
+
+from gunicorn import util
+
+# gunicorn's status for each kind of refusal -> the stable error code the app would use
+ERROR_CODES = {
+    400: "bad_request",
+    403: "forbidden",
+    414: "request_line_too_long",
+    417: "expectation_failed",
+    431: "header_fields_too_large",
+    500: "internal_error",
+    501: "not_implemented",
+}
+
+
+def json_error_bytes(status: int, reason: str, message: str) -> bytes:
+    """A whole HTTP/1.1 response carrying the JSON error body."""
+    body = json.dumps(
+        {
+            "error": {
+                "code": ERROR_CODES.get(status, "http_error"),
+                "message": f"{reason}: {message}" if message else reason,
+                "request_id": uuid.uuid4().hex[:12],
+            }
+        }
+    ).encode()
+    head = (
+        f"HTTP/1.1 {status} {reason}\r\nConnection: close\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n"
+    )
+    return head.encode("latin-1") + body
+
+
+def write_json_error(sock: socket.socket, status_int: int, reason: str, mesg: str) -> None:
+    """Drop-in for gunicorn.util.write_error (same signature)."""
+    util.write_nonblock(sock, json_error_bytes(status_int, reason, mesg))
+
+
+def install_json_errors() -> None:
+    """Make gunicorn write JSON error bodies (idempotent)."""
+    util.write_error = write_json_error

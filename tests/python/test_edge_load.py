@@ -1,0 +1,109 @@
+"""The edge server as it runs in production (gunicorn, two workers, the README's config file)
+under a short load from 8 clients, and the requests gunicorn refuses before the app sees them.
+
+The 60 s load test with latency percentiles is tools/bench_reliability.py; this one checks that
+nothing fails, no worker restarts and the memory does not run away, in about 20 s.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from agv.sim.remote_scene import render_remote_scene
+from edge.gunicorn_errors import json_error_bytes
+from edge.loadgen import (
+    Served,
+    camera_command,
+    free_port,
+    gunicorn_command,
+    run_load,
+    sequential_latency_ms,
+    served,
+)
+
+pytestmark = pytest.mark.slow
+WORKERS = 2
+
+
+@pytest.fixture(scope="module")
+def edge_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
+    folder: Path = tmp_path_factory.mktemp("scenes")
+    for i in range(2):  # two scenes, served in turn, with the area in different destinations
+        scene = render_remote_scene(300 + i, destinations_with_area=[1 + 2 * i])
+        (folder / f"scene_{i}.jpg").write_bytes(scene.jpeg)
+    camera_port, edge_port = free_port(), free_port()
+    with served(camera_command(camera_port, folder), camera_port) as camera:
+        env = {"EDGE_CAMERA_URL": camera.url}
+        with served(gunicorn_command(edge_port, WORKERS), edge_port, env, WORKERS) as edge:
+            yield edge
+
+
+def raw_exchange(url: str, request: bytes) -> tuple[int, str, dict[str, Any]]:
+    """Send raw bytes, read the whole answer: (status, content type, JSON body)."""
+    host, port = url.removeprefix("http://").split(":")
+    with socket.create_connection((host, int(port)), timeout=10) as sock:
+        sock.sendall(request)
+        answer = b""
+        while chunk := sock.recv(65536):
+            answer += chunk
+    head, _, body = answer.partition(b"\r\n\r\n")
+    lines = head.decode("latin-1").split("\r\n")
+    headers = dict(line.split(": ", 1) for line in lines[1:] if ": " in line)
+    return int(lines[0].split()[1]), headers.get("Content-Type", ""), json.loads(body)
+
+
+def test_eight_clients_get_only_good_answers_and_workers_stay_flat(edge_server: Served) -> None:
+    url = edge_server.url + "/v1/delivery"
+    sequential_latency_ms(url, 2 * WORKERS)  # every worker has answered once: buffers allocated
+    pids_before = sorted(edge_server.worker_rss_mb())
+    rss_before = sum(edge_server.worker_rss_mb().values())
+    report = run_load(url, clients=8, duration_s=8.0)
+    rss_after = sum(edge_server.worker_rss_mb().values())
+    assert report.errors == 0, report.outcomes()
+    assert len(report.samples) >= 8  # every client was answered at least once
+    assert sorted(edge_server.worker_rss_mb()) == pids_before  # no worker died or restarted
+    assert len(pids_before) == WORKERS
+    assert rss_after < 1.3 * rss_before, (rss_before, rss_after)
+
+
+def test_a_request_line_over_gunicorns_limit_is_a_json_414(edge_server: Served) -> None:
+    query = "exclude=" + "1," * 3000
+    status, content_type, body = raw_exchange(
+        edge_server.url, f"GET /v1/delivery?{query} HTTP/1.1\r\nHost: x\r\n\r\n".encode()
+    )
+    assert (status, content_type) == (414, "application/json")
+    assert body["error"]["code"] == "request_line_too_long"
+
+
+def test_too_many_header_fields_and_a_bad_method_are_json_errors(edge_server: Served) -> None:
+    headers = "".join(f"X-H{i}: v\r\n" for i in range(80))
+    status, content_type, body = raw_exchange(
+        edge_server.url, f"GET /healthz HTTP/1.1\r\nHost: x\r\n{headers}\r\n".encode()
+    )
+    assert (status, content_type) == (431, "application/json")
+    assert body["error"]["code"] == "header_fields_too_large"
+    status, content_type, body = raw_exchange(
+        edge_server.url, b"G\x01T /healthz HTTP/1.1\r\nHost: x\r\n\r\n"
+    )
+    assert (status, content_type) == (400, "application/json")
+    assert set(body["error"]) == {"code", "message", "request_id"}
+
+
+def test_the_server_still_answers_after_the_refusals(edge_server: Served) -> None:
+    assert sequential_latency_ms(edge_server.url + "/v1/delivery", 1)[0] > 0
+
+
+def test_json_error_bytes_is_a_whole_http_answer() -> None:
+    raw = json_error_bytes(414, "URI Too Long", "line of 9000 bytes")
+    head, _, body = raw.partition(b"\r\n\r\n")
+    assert head.startswith(b"HTTP/1.1 414 URI Too Long\r\n")
+    assert f"Content-Length: {len(body)}".encode() in head
+    error = json.loads(body)["error"]
+    assert error["code"] == "request_line_too_long"
+    assert error["message"] == "URI Too Long: line of 9000 bytes"
