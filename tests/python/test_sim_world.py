@@ -209,3 +209,29 @@ def test_path_offset_is_signed_by_the_robot_left(world):
     assert world.path_offset_mm() == pytest.approx(20.0)
     world.set_pose(-200.0, -380.0, math.pi)  # turned round: the tape is now on its right
     assert world.path_offset_mm() == pytest.approx(-20.0)
+
+
+def test_the_watchdog_stops_the_wheels_inside_one_long_clock_sleep():
+    """A loop hung for 1 s of simulated time (a blocked camera read): the watchdog, checked
+    after every physics step, stops the wheels at its timeout, not when the sleep ends.
+    Before: the sim clock ran its hooks only once the whole sleep was over (the robot drove
+    the full second, 150 mm)."""
+    from agv.hardware.sim import make_sim_robot
+    from agv.runtime.watchdog import MotorWatchdog
+
+    w = SimWorld(seed=2)
+    robot = make_sim_robot(w, lambda _j: (0.0, 0.0, 0.0))
+    watchdog = MotorWatchdog(robot.wheels, 0.15, robot.clock.now_s)
+    robot.clock.after_step.append(watchdog.check)  # type: ignore[attr-defined]
+    stopped_at: list[float] = []
+    robot.clock.after_step.append(  # type: ignore[attr-defined]
+        lambda t: stopped_at.append(t) if w.wheel_commands == (0.0, 0.0) else None
+    )
+    x0 = w.pose.x_mm
+    watchdog.set(0.6, 0.6)
+    robot.clock.sleep_until(1.0)
+    assert watchdog.trips == 1
+    assert stopped_at and stopped_at[0] <= 0.15 + w.config.physics_dt_s + 1e-9
+    # 0.15 s at up to 150 mm/s plus the motor lag's run-out, far from a full second's 150 mm
+    assert w.pose.x_mm - x0 < 30.0
+    assert w.track_speeds_mm_s == pytest.approx((0.0, 0.0), abs=0.5)

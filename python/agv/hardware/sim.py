@@ -48,7 +48,8 @@ class SimCamera:
 
 
 class SimClock:
-    """Simulated time; sleeping steps the world. `after_step` runs after every step (watchdog)."""
+    """Simulated time; sleeping steps the world. `after_step` hooks run after every physics
+    step (the motor watchdog), also inside one long sleep, with the time of that step."""
 
     def __init__(self, world: SimWorld) -> None:
         self._world = world
@@ -62,9 +63,11 @@ class SimClock:
         """Advance the world to t_s (a no-op when already there)."""
         dt_s = t_s - self._world.time_s
         if dt_s > 1e-12:
-            self._world.step(dt_s)
-            for hook in self.after_step:
-                hook(self._world.time_s)
+            self._world.step(dt_s, self._after_physics_step)
+
+    def _after_physics_step(self, t_s: float) -> None:
+        for hook in self.after_step:
+            hook(t_s)
 
 
 class SimArm:
