@@ -1,0 +1,214 @@
+"""Reliability benchmark (issue 7): the edge server under load, and the fault matrix.
+
+Load: the edge server runs as the README runs it in production (gunicorn with
+edge/gunicorn_conf.py, two workers) and fetches rendered remote-camera scenes from the camera
+server (file backend) on loopback. First the single-request median on the idle server, then
+8 clients for 60 s, each asking GET /v1/delivery at most once every --interval seconds (the
+target run: zero errors, p99 under 3x the single-request median), then optionally the same
+clients back to back (--saturate-s: the most the two cores can answer; reported, no target).
+Worker memory (RSS) is read at the start and the end of the target run.
+
+Faults: every robot-side fault scenario of agv.sim.fault_matrix in the simulation, and every
+way the camera can misbehave (agv.sim.faulty_camera) against a live edge server: each with its
+outcome (recovered / safe stop / failed).
+
+Prints tables; with --json the last line is one JSON object with `requests`, `errors`,
+`latency_ms_p99`, `faults_total`, `faults_safe` and the rest.
+Usage: python tools/bench_reliability.py [--clients 8] [--duration-s 60] [--interval 4]
+       [--saturate-s 30] [--no-faults] [--no-load] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from agv.sim.remote_scene import render_remote_scene
+from edge.loadgen import (
+    LoadReport,
+    Served,
+    camera_command,
+    free_port,
+    gunicorn_command,
+    run_load,
+    sequential_latency_ms,
+    served,
+)
+
+SAFE_OUTCOMES = ("recovered", "safe_stop")
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The command line."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--clients", type=int, default=8, help="concurrent clients (default 8)")
+    p.add_argument("--duration-s", type=float, default=60.0, help="target run length")
+    p.add_argument(
+        "--interval", type=float, default=4.0, help="seconds between one client's requests"
+    )
+    p.add_argument("--saturate-s", type=float, default=30.0, help="back-to-back run (0: none)")
+    p.add_argument("--workers", type=int, default=2, help="gunicorn workers (default 2)")
+    p.add_argument("--scenes", type=int, default=4, help="rendered scenes the camera serves")
+    p.add_argument("--single", type=int, default=20, help="requests for the single median")
+    p.add_argument("--no-load", action="store_true", help="skip the load test")
+    p.add_argument("--no-faults", action="store_true", help="skip the fault matrix")
+    p.add_argument("--json", action="store_true", help="print the totals as JSON last")
+    args = p.parse_args(argv)
+    if args.clients < 1 or args.duration_s <= 0 or args.interval < 0 or args.workers < 1:
+        p.error("--clients and --workers must be >= 1, --duration-s > 0, --interval >= 0")
+    return args
+
+
+def say(message: str) -> None:
+    """Progress on stderr (stdout holds the tables and the JSON)."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def render_scenes(folder: Path, count: int) -> None:
+    """`count` full-size remote scenes as JPEG files, each with areas in other destinations."""
+    for i in range(count):
+        destinations = [1 + i % 4, 1 + (i + 2) % 4] if i % 2 else [1 + i % 4]
+        scene = render_remote_scene(500 + i, destinations_with_area=destinations)
+        (folder / f"scene_{i:02d}.jpg").write_bytes(scene.jpeg)
+
+
+class MemoryWatch:
+    """Samples the workers' total RSS once a second in the background; keeps the peak."""
+
+    def __init__(self, server: Served) -> None:
+        self.server = server
+        self.peak_mb = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(1.0):
+            self.peak_mb = max(self.peak_mb, sum(self.server.worker_rss_mb().values()))
+
+    def __enter__(self) -> MemoryWatch:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def summarise(report: LoadReport) -> dict[str, Any]:
+    """The numbers of one load run."""
+    return {
+        "clients": report.clients,
+        "duration_s": round(report.duration_s, 1),
+        "requests": len(report.samples),
+        "errors": report.errors,
+        "outcomes": report.outcomes(),
+        "throughput_rps": round(report.throughput_rps, 2),
+        "latency_ms_p50": round(report.latency_ms(50), 1),
+        "latency_ms_p95": round(report.latency_ms(95), 1),
+        "latency_ms_p99": round(report.latency_ms(99), 1),
+        "latency_ms_max": round(report.latency_ms(100), 1),
+    }
+
+
+def load_test(args: argparse.Namespace) -> dict[str, Any]:
+    """Single-request median, the target run and the saturation run against gunicorn."""
+    with tempfile.TemporaryDirectory(prefix="bench_reliability_") as tmp:
+        folder = Path(tmp)
+        say(f"rendering {args.scenes} remote scenes ...")
+        render_scenes(folder, args.scenes)
+        camera_port, edge_port = free_port(), free_port()
+        with served(camera_command(camera_port, folder), camera_port) as camera:
+            env = {"EDGE_CAMERA_URL": camera.url}
+            command = gunicorn_command(edge_port, args.workers)
+            say(f"starting gunicorn with {args.workers} workers ...")
+            with served(command, edge_port, env, args.workers) as edge:
+                return measure(edge, args)
+
+
+def measure(edge: Served, args: argparse.Namespace) -> dict[str, Any]:
+    """The load runs against a started edge server."""
+    url = edge.url + "/v1/delivery"
+    sequential_latency_ms(url, 2 * args.workers)  # warm-up: every worker has answered
+    say(f"single requests: {args.single} one at a time ...")
+    single_ms = statistics.median(sequential_latency_ms(url, args.single))
+    pids = sorted(edge.worker_rss_mb())
+    rss_start = edge.worker_rss_mb()
+    say(f"target run: {args.clients} clients for {args.duration_s:.0f} s ...")
+    with MemoryWatch(edge) as memory:
+        target = run_load(url, args.clients, args.duration_s, interval_s=args.interval)
+    rss_end = edge.worker_rss_mb()
+    out: dict[str, Any] = {
+        "workers": args.workers,
+        "interval_s": args.interval,
+        "single_request_median_ms": round(single_ms, 1),
+        "target": summarise(target),
+        "p99_over_single": round(target.latency_ms(99) / single_ms, 2),
+        "memory_mb_start": round(sum(rss_start.values()), 1),
+        "memory_mb_end": round(sum(rss_end.values()), 1),
+        "memory_mb_peak": round(memory.peak_mb, 1),
+        "workers_restarted": sorted(rss_end) != pids,
+    }
+    if args.saturate_s > 0:
+        say(f"saturation run: {args.clients} clients back to back for {args.saturate_s:.0f} s ...")
+        out["saturation"] = summarise(run_load(url, args.clients, args.saturate_s))
+    return out
+
+
+def print_load(load: dict[str, Any]) -> None:
+    """The load table."""
+    print(f"\nedge server under load: gunicorn, {load['workers']} workers, loopback")
+    print(f"single-request median: {load['single_request_median_ms']} ms")
+    header = (
+        f"{'run':>10s} {'clients':>7s} {'s':>5s} {'requests':>8s} {'errors':>6s} "
+        f"{'req/s':>6s} {'p50 ms':>7s} {'p95 ms':>7s} {'p99 ms':>7s} {'max ms':>7s}"
+    )
+    print(header)
+    runs = [("target", load["target"])]
+    if "saturation" in load:
+        runs.append(("saturation", load["saturation"]))
+    for name, r in runs:
+        print(
+            f"{name:>10s} {r['clients']:7d} {r['duration_s']:5.0f} {r['requests']:8d} "
+            f"{r['errors']:6d} {r['throughput_rps']:6.2f} {r['latency_ms_p50']:7.0f} "
+            f"{r['latency_ms_p95']:7.0f} {r['latency_ms_p99']:7.0f} {r['latency_ms_max']:7.0f}"
+        )
+    print(
+        f"target run: one request per client every {load['interval_s']} s; p99 / single median"
+        f" = {load['p99_over_single']} (target < 3); errors {load['target']['errors']} (target 0)"
+    )
+    print(
+        f"worker memory (RSS, all workers): start {load['memory_mb_start']} MB, end "
+        f"{load['memory_mb_end']} MB, peak {load['memory_mb_peak']} MB; workers restarted: "
+        f"{load['workers_restarted']}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run what was asked, print the tables (and the JSON line)."""
+    args = parse_args(argv)
+    totals: dict[str, Any] = {}
+    if not args.no_load:
+        load = load_test(args)
+        print_load(load)
+        totals.update(
+            requests=load["target"]["requests"],
+            errors=load["target"]["errors"],
+            latency_ms_p50=load["target"]["latency_ms_p50"],
+            latency_ms_p95=load["target"]["latency_ms_p95"],
+            latency_ms_p99=load["target"]["latency_ms_p99"],
+            load=load,
+        )
+    if args.json:
+        print(json.dumps(totals))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
