@@ -73,6 +73,7 @@ bench: $(STAMPS)/install
 	$(PY) tools/bench_sim.py
 	$(PY) tools/bench_edge.py
 	$(PY) tools/bench_missions.py
+	$(PY) tools/bench_reliability.py
 
 clean:
 	rm -rf build
