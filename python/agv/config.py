@@ -45,7 +45,8 @@ class ControlConfig:
     creep_speed_mm_s: float = 40.0
     brake_decel_mm_s2: float = 150.0
     slow_zone_mm: float = 60.0  # distance before an event driven at the approach speed
-    frame_timeout_s: float = 0.2  # no fresh frame for this long: stop the wheels
+    frame_timeout_s: float = 0.2  # the wheels stop at most this long after the last fresh frame
+    frame_lost_abort_s: float = 2.0  # no fresh frame for this long while following: abort the job
     stale_frame_s: float = 0.1  # frames older than this are never acted upon
     snap_error_max: float = 0.04  # line this well centred: the track centre is on the tape
     snap_gain_per_tick: float = 0.05  # pull of the dead reckoning toward the tape per tick
@@ -126,8 +127,24 @@ class PlacementConfig:
 class WatchdogConfig:
     """Motor watchdog: the wheels stop when commands stop for longer than this."""
 
-    timeout_s: float = 0.25
+    timeout_s: float = 0.15  # + one poll period: under 200 ms from the last command to a stop
     poll_period_s: float = 0.02
+
+
+@dataclass
+class EdgeWaitConfig:
+    """The mission's wait for an unavailable edge server, standing at the source with the
+    object: beyond the client's own quick retries (edge.attempts), ask again every
+    retry_period_s until total_s has passed (a restart of the server takes a few seconds)."""
+
+    total_s: float = 15.0  # 0: give up after the client's own retries
+    retry_period_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.total_s) and self.total_s >= 0.0):
+            raise ConfigError(f"edge_wait.total_s={self.total_s} must be a number >= 0")
+        if not (math.isfinite(self.retry_period_s) and self.retry_period_s > 0.0):
+            raise ConfigError(f"edge_wait.retry_period_s={self.retry_period_s} must be > 0")
 
 
 @dataclass
@@ -178,6 +195,7 @@ class AgvConfig:
     placement: PlacementConfig = field(default_factory=PlacementConfig)
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     edge: EdgeClientConfig = field(default_factory=EdgeClientConfig)
+    edge_wait: EdgeWaitConfig = field(default_factory=EdgeWaitConfig)
     jetank: JetankConfig = field(default_factory=JetankConfig)
     arm: ArmConfig = field(default_factory=ArmConfig)
     sim: SimConfig = field(default_factory=SimConfig)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -9,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from agv.config import AgvConfig
-from agv.edge_client import Delivery, EdgeClient, EdgeError
+from agv.edge_client import RETRY_STATUSES, Delivery, EdgeClient, EdgeError
 from agv.hardware.interface import HardwareError, Robot
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.frames import cell_to_robot
@@ -22,6 +23,8 @@ from agv.mission.turns import settle, turn_to_line
 from agv.runtime.rate_loop import FixedRateLoop, LoopStats
 from agv.runtime.watchdog import MotorWatchdog
 from agv.sim.cell_map import CellMap, Leg, plan_route
+
+LOG = logging.getLogger("agv.mission")
 
 
 @dataclass
@@ -85,6 +88,9 @@ class MissionRunner:
         # called at the start of every tick (the operator's pause and stop): blocks while the
         # robot must stand, returns the clock seconds it held, raises MissionAbortError to stop
         self.hold: Callable[[], float] | None = None
+        # in the sim the edge server is a real process: a wait for it to come back must pass
+        # on the wall clock as well as on the sim clock (on hardware the clock is the wall)
+        self.wall_sleep_s: Callable[[float], None] = time.sleep
         self.log = StateLog()
         self.loop_stats = LoopStats(1.0 / config.control.rate_hz)
         x_mm, y_mm, heading_rad = cell_map.source_pose()
@@ -145,6 +151,46 @@ class MissionRunner:
         self.drive(ctx, self._u_turn(ctx, _start_heading_rad(route.outbound)), result)
 
     def _ask_edge(self, exclude: Iterable[int]) -> Delivery:
+        """Ask, and while the server is unavailable (unreachable, timed out, 502/503/504) ask
+        again every edge_wait.retry_period_s for up to edge_wait.total_s, standing at the source
+        with the object; any other refusal (a 4xx: no drop area) ends the job at once."""
+        wait = self.config.edge_wait
+        clock = self.robot.clock
+        give_up_s = clock.now_s() + wait.total_s
+        asked = 0
+        while True:
+            asked += 1
+            try:
+                return self._ask_edge_once(exclude)
+            except EdgeError as error:
+                retryable = error.status is None or error.status in RETRY_STATUSES
+                if not retryable or clock.now_s() + wait.retry_period_s > give_up_s:
+                    if asked == 1:
+                        raise
+                    raise EdgeError(
+                        f"edge server unavailable for {wait.total_s:.0f} s ({asked} requests, "
+                        f"the robot waited at the source): {error}",
+                        status=error.status,
+                        code=error.code,
+                    ) from error
+                LOG.warning(
+                    "edge server unavailable (%s): again in %.1f s", error, wait.retry_period_s
+                )
+            self._stand(wait.retry_period_s)
+
+    def _stand(self, duration_s: float) -> None:
+        """Stand still for duration_s (clock time; in the sim also wall time, see wall_sleep_s),
+        the operator's pause and stop still honoured."""
+        clock = self.robot.clock
+        self.wheels.stop()
+        if self.hold is not None:
+            self.hold()
+        started_s = clock.now_s()
+        if self.edge_latency_s is not None:
+            self.wall_sleep_s(duration_s)
+        clock.sleep_until(started_s + duration_s)
+
+    def _ask_edge_once(self, exclude: Iterable[int]) -> Delivery:
         """Ask once; the robot stands still while it waits, so its clock runs on meanwhile
         (on hardware the wall clock has run already; in the sim the world steps by the fixed
         edge latency, not by the request's wall-clock time, so a seeded run repeats exactly)."""
@@ -190,14 +236,20 @@ class MissionRunner:
     def _place(self, ctx: DriveContext, result: JobResult, delivery: Delivery) -> None:
         target = (delivery.drop_point_x_mm, delivery.drop_point_y_mm)
         x_r, y_r = cell_to_robot(*target, self.dr.pose)
-        creep_mm = self.arm.creep_needed_mm(x_r, y_r)
+        creep_mm = self.arm.creep_wanted_mm(x_r, y_r)
         if creep_mm != 0.0:
+            limit_mm = self.config.placement.creep_max_mm
+            bounded_mm = math.copysign(min(abs(creep_mm), limit_mm), creep_mm)
             ctx.change(
-                MissionState.CREEP, f"drop point {x_r:.0f} mm ahead: creep {creep_mm:+.0f} mm"
+                MissionState.CREEP,
+                f"drop point {x_r:.0f} mm ahead: creep {bounded_mm:+.0f} mm"
+                + ("" if bounded_mm == creep_mm else f" (of {creep_mm:+.0f} mm needed, the most)"),
             )
-            self.drive(ctx, self._creep(creep_mm), result)
-            result.creep_mm = creep_mm
+            self.drive(ctx, self._creep(bounded_mm), result)
+            result.creep_mm = bounded_mm
             x_r, y_r = cell_to_robot(*target, self.dr.pose)
+            if bounded_mm != creep_mm:  # crept as far as allowed: refuse if still out of reach
+                self.arm.refuse_if_out_of_reach(x_r, y_r, bounded_mm)
         ctx.change(MissionState.PLACE, f"drop point at ({x_r:.0f}, {y_r:.0f}) mm in robot frame")
         self.arm.place(self.robot.arm, x_r, y_r)
         result.placed_at_robot_mm = (x_r, y_r)

@@ -79,8 +79,20 @@ class ArmPlanner:
         self.move(arm, above)
         self.move(arm, self.home_rad)
 
-    def creep_needed_mm(self, x_mm: float, y_mm: float) -> float:
-        """Signed drive along the robot's x (forward > 0) that brings (x, y) into reach."""
+    def refuse_if_out_of_reach(self, x_mm: float, y_mm: float, crept_mm: float) -> None:
+        """After a creep of crept_mm (the most allowed): PlacementError naming the miss when
+        (x, y) still needs more than the reach margin (within it the IK has the last word)."""
+        more_mm = self.creep_wanted_mm(x_mm, y_mm)
+        if abs(more_mm) > self.config.reach_margin_mm:
+            raise PlacementError(
+                f"drop point out of reach: still {more_mm:+.0f} mm short at ({x_mm:.0f}, "
+                f"{y_mm:.0f}) mm in the robot frame after creeping {crept_mm:+.0f} mm "
+                f"(creep_max_mm = {self.config.creep_max_mm:.0f}); object kept"
+            )
+
+    def creep_wanted_mm(self, x_mm: float, y_mm: float) -> float:
+        """Signed drive along the robot's x (forward > 0) that brings (x, y) into reach, however
+        long; PlacementError when no drive along the path can (too far to the side)."""
         cfg = self.config
         try:
             creep = max(
@@ -94,9 +106,4 @@ class ArmPlanner:
             )
         except UnreachableError as error:
             raise PlacementError(f"drop point out of reach from the path: {error}") from error
-        if abs(creep) > cfg.creep_max_mm:
-            raise PlacementError(
-                f"drop point ({x_mm:.0f}, {y_mm:.0f}) mm in the robot frame needs a creep of "
-                f"{creep:.0f} mm, more than creep_max_mm = {cfg.creep_max_mm:.0f}"
-            )
         return creep

@@ -151,8 +151,16 @@ class _Follow:
         control = self.ctx.config.control
         if obs is None:
             self.no_frame_s += tick.dt_s
-            if self.no_frame_s > control.frame_timeout_s:
+            # stop now if waiting for the next tick would pass the timeout: the wheels stop at
+            # most frame_timeout_s after the last fresh frame, never a tick later
+            if self.no_frame_s + tick.dt_s > control.frame_timeout_s + 1e-9:
                 self.command = STAND_AND_LOOK
+            if self.no_frame_s > control.frame_lost_abort_s:
+                raise MissionAbortError(
+                    f"no camera frame for {self.no_frame_s:.1f} s (frame_lost_abort_s = "
+                    f"{control.frame_lost_abort_s:g}): stopped at ({self.ctx.dr.pose.x_mm:.0f}, "
+                    f"{self.ctx.dr.pose.y_mm:.0f}) mm"
+                )
             return True
         self.no_frame_s = 0.0
         if not obs.path_found:
