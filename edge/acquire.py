@@ -2,28 +2,60 @@
 
 from __future__ import annotations
 
-import time
-from urllib.parse import urlsplit
+import http.client
+from urllib.parse import urlsplit, urlunsplit
 
 import cv2
 import numpy as np
-import requests
 
+from edge.bounded_http import (
+    Answer,
+    BodyIncompleteError,
+    BodyTooLargeError,
+    DeadlinePassedError,
+    bounded_get,
+)
 from edge.config import EdgeConfig
 from edge.errors import (
+    CameraImageTooLargeError,
+    CameraIncompleteError,
     CameraNotAllowedError,
+    CameraNotAnImageError,
     CameraTimeoutError,
     CameraUnreachableError,
     ImageDecodeError,
     ImageTooLargeError,
 )
 
+CAMERA_IMAGE_TYPES = frozenset({"image/jpeg", "image/jpg", "image/pjpeg", "image/png"})
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_IEND = b"IEND\xaeB`\x82"
+SOF_MARKERS = frozenset({*range(0xC0, 0xD0)} - {0xC4, 0xC8, 0xCC})  # not DHT, JPG, DAC
+STANDALONE_MARKERS = frozenset({0x01, *range(0xD0, 0xD8)})  # TEM, RST0..7: no length field
+MAGIC_NAMES = (
+    (b"BM", "BMP"),
+    (b"GIF87a", "GIF"),
+    (b"GIF89a", "GIF"),
+    (b"II*\x00", "TIFF"),
+    (b"MM\x00*", "TIFF"),
+    (b"\x00\x00\x00\x0cjP  ", "JPEG 2000"),
+    (b"\xff\x4f\xff\x51", "JPEG 2000"),
+    (b"%PDF", "PDF"),
+    (b"{", "JSON"),
+)
+
 
 def capture_url(camera_url: str) -> str:
     """The camera's still-image URL (base URL + /capture unless a path is given)."""
     parts = urlsplit(camera_url)
-    if parts.scheme not in ("http", "https") or not parts.netloc:
-        raise CameraUnreachableError(f"camera URL {camera_url!r} is not an http(s) URL")
+    try:
+        port_ok = parts.port is None or parts.port > 0
+    except ValueError:
+        port_ok = False
+    if parts.scheme not in ("http", "https") or not parts.hostname or not port_ok:
+        raise CameraUnreachableError(
+            f"camera URL {redacted(camera_url)!r} is not an http(s)://host[:port] URL"
+        )
     return camera_url if parts.path not in ("", "/") else camera_url.rstrip("/") + "/capture"
 
 
@@ -36,68 +68,176 @@ def legacy_camera_url(hostname: str, cfg: EdgeConfig) -> str:
     return hostname if "://" in hostname else f"http://{hostname}"
 
 
-def fetch_image(url: str, cfg: EdgeConfig, session: requests.Session | None = None) -> bytes:
-    """The JPEG bytes from GET url; typed errors for unreachable, slow or oversized answers."""
-    get = (session or requests).get
-    deadline = time.monotonic() + cfg.camera_total_timeout_s
+def fetch_image(url: str, cfg: EdgeConfig) -> bytes:
+    """The image bytes from GET url within cfg.camera_total_timeout_s (headers and body), or a
+    typed camera error: unreachable/incomplete/not an image/too large (502), timeout (504)."""
+    shown = redacted(url)
     try:
-        with get(
-            url, stream=True, timeout=(cfg.camera_connect_timeout_s, cfg.camera_read_timeout_s)
-        ) as answer:
-            if answer.status_code != 200:
-                raise CameraUnreachableError(f"camera {url} answered HTTP {answer.status_code}")
-            declared = int(answer.headers.get("Content-Length") or 0)
-            if declared > cfg.max_image_bytes:
-                raise ImageTooLargeError(
-                    f"camera image of {declared} bytes exceeds {cfg.max_image_bytes} bytes"
-                )
-            chunks, total = [], 0
-            for chunk in answer.iter_content(chunk_size=1 << 14):
-                total += len(chunk)
-                if total > cfg.max_image_bytes:
-                    raise ImageTooLargeError(f"camera image exceeds {cfg.max_image_bytes} bytes")
-                if time.monotonic() > deadline:
-                    raise CameraTimeoutError(
-                        f"camera {url} took over {cfg.camera_total_timeout_s} s to send the image"
-                    )
-                chunks.append(chunk)
-    except requests.Timeout as exc:
-        raise CameraTimeoutError(f"camera {url} timed out: {exc.__class__.__name__}") from exc
-    except requests.RequestException as exc:
-        raise CameraUnreachableError(f"camera {url} unreachable: {exc.__class__.__name__}") from exc
-    return b"".join(chunks)
+        answer = bounded_get(
+            url,
+            cfg.camera_connect_timeout_s,
+            cfg.camera_read_timeout_s,
+            cfg.camera_total_timeout_s,
+            cfg.max_image_bytes,
+        )
+    except DeadlinePassedError as exc:
+        raise CameraTimeoutError(
+            f"camera {shown} took over {cfg.camera_total_timeout_s} s to send the image"
+        ) from exc
+    except TimeoutError as exc:
+        raise CameraTimeoutError(
+            f"camera {shown} timed out (nothing for {cfg.camera_read_timeout_s} s)"
+        ) from exc
+    except BodyTooLargeError as exc:
+        said = "declares" if exc.declared else "sent over"
+        raise CameraImageTooLargeError(
+            f"camera {shown} {said} {exc.size_bytes} bytes, over {cfg.max_image_bytes} bytes"
+        ) from exc
+    except BodyIncompleteError as exc:
+        raise CameraIncompleteError(
+            f"camera {shown} closed the connection after {exc.received_bytes} of "
+            f"{exc.declared_bytes} bytes"
+        ) from exc
+    except http.client.HTTPException as exc:
+        raise CameraUnreachableError(
+            f"camera {shown} did not answer in HTTP: {exc.__class__.__name__}"
+        ) from exc
+    except OSError as exc:
+        raise CameraUnreachableError(
+            f"camera {shown} unreachable: {exc.__class__.__name__}: {exc.strerror or exc}"
+        ) from exc
+    return _checked_answer(shown, answer)
+
+
+def _checked_answer(shown: str, answer: Answer) -> bytes:
+    """The body of a 200 JPEG/PNG answer; a camera error for anything else."""
+    if answer.status != 200:
+        raise CameraUnreachableError(
+            f"camera {shown} answered HTTP {answer.status} (redirects are not followed)"
+            if 300 <= answer.status < 400
+            else f"camera {shown} answered HTTP {answer.status}"
+        )
+    if answer.content_type not in CAMERA_IMAGE_TYPES:
+        raise CameraNotAnImageError(
+            f"camera {shown} answered Content-Type {answer.content_type!r}, not one of "
+            f"{sorted(CAMERA_IMAGE_TYPES)}"
+        )
+    if answer.content_encoding not in ("", "identity"):
+        raise CameraNotAnImageError(
+            f"camera {shown} answered Content-Encoding {answer.content_encoding!r}; "
+            "only an unencoded image is read"
+        )
+    return answer.body
+
+
+def redacted(url: str) -> str:
+    """The URL without its user:password (for messages and logs)."""
+    parts = urlsplit(url)
+    if parts.username is None:
+        return url
+    host = parts.netloc.rpartition("@")[2]
+    return urlunsplit((parts.scheme, f"***@{host}", parts.path, parts.query, parts.fragment))
 
 
 def decode_image(data: bytes, cfg: EdgeConfig) -> np.ndarray:
-    """BGR uint8 image from JPEG/PNG bytes; ImageTooLargeError / ImageDecodeError."""
+    """BGR uint8 image from JPEG/PNG bytes; the size is read from the header and bounded before
+    anything is decoded. ImageTooLargeError (413) / ImageDecodeError (422)."""
     if len(data) > cfg.max_image_bytes:
         raise ImageTooLargeError(f"image of {len(data)} bytes exceeds {cfg.max_image_bytes} bytes")
     if not data:
         raise ImageDecodeError("image is empty (0 bytes)")
-    w, h = image_size(data)
+    kind, w, h = image_header(data)
     if w * h > cfg.max_image_pixels:
-        raise ImageTooLargeError(f"image of {w}x{h} px exceeds {cfg.max_image_pixels} pixels")
+        raise ImageTooLargeError(
+            f"{kind} header says {w}x{h} px, over {cfg.max_image_pixels} pixels (not decoded)"
+        )
+    if not _complete(kind, data):
+        raise ImageDecodeError(f"{kind} of {len(data)} bytes is truncated (no end marker)")
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if image is None:
-        raise ImageDecodeError(f"image of {len(data)} bytes is not a decodable JPEG or PNG")
+        raise ImageDecodeError(f"{kind} of {len(data)} bytes ({w}x{h} px) is not decodable")
+    if image.shape[:2] not in ((h, w), (w, h)):  # (w, h): turned by its EXIF orientation
+        raise ImageDecodeError(
+            f"{kind} header says {w}x{h} px but it decodes to {image.shape[1]}x{image.shape[0]}"
+        )
     return image
 
 
 def image_size(data: bytes) -> tuple[int, int]:
-    """(width, height) from a PNG or JPEG header without decoding; (0, 0) if unknown."""
-    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24:
-        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
-    i = 2
-    if data[:2] != b"\xff\xd8":
+    """(width, height) from a JPEG or PNG header without decoding; ImageDecodeError otherwise."""
+    _, w, h = image_header(data)
+    return w, h
+
+
+def image_header(data: bytes) -> tuple[str, int, int]:
+    """("JPEG" | "PNG", width, height) from the header; ImageDecodeError naming what the bytes
+    are when they are not a JPEG/PNG whose size can be read (BMP, GIF, TIFF, WebP, text...)."""
+    if data[:8] == PNG_SIGNATURE:
+        w, h = _png_size(data)
+        kind = "PNG"
+    elif data[:2] == b"\xff\xd8":
+        w, h = _jpeg_size(data)
+        kind = "JPEG"
+    else:
+        raise ImageDecodeError(
+            f"{len(data)} bytes of {sniff(data)} are not a JPEG or PNG (only those are read)"
+        )
+    if w <= 0 or h <= 0:
+        raise ImageDecodeError(f"{kind} of {len(data)} bytes: no readable size in its header")
+    return kind, w, h
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    """Width, height of the IHDR chunk ((0, 0) if it is not where PNG puts it)."""
+    if len(data) < 24 or data[12:16] != b"IHDR":
         return 0, 0
-    while i + 9 < len(data):
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def _jpeg_size(data: bytes) -> tuple[int, int]:
+    """Width, height of the first start-of-frame segment ((0, 0) if none before the scan)."""
+    i = 2
+    while i + 4 <= len(data):
         if data[i] != 0xFF:
             return 0, 0
         marker = data[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        if marker in STANDALONE_MARKERS:
+            i += 2
+            continue
+        if marker in (0xD9, 0xDA):  # end of image / start of scan before any frame
+            return 0, 0
         length = int.from_bytes(data[i + 2 : i + 4], "big")
-        if marker in (0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF):
+        if marker in SOF_MARKERS:
+            if length < 7 or i + 9 > len(data):
+                return 0, 0
             return int.from_bytes(data[i + 7 : i + 9], "big"), int.from_bytes(
                 data[i + 5 : i + 7], "big"
             )
+        if length < 2:
+            return 0, 0
         i += 2 + length
     return 0, 0
+
+
+def _complete(kind: str, data: bytes) -> bool:
+    """A JPEG ends with its end-of-image marker, a PNG with its IEND chunk (trailing zeros of
+    some cameras' padding allowed)."""
+    end = data.rstrip(b"\x00")
+    return end.endswith(b"\xff\xd9") if kind == "JPEG" else end.endswith(PNG_IEND)
+
+
+def sniff(data: bytes) -> str:
+    """A name for what the bytes look like ("BMP", "GIF", "TIFF", "WebP", "text/HTML" or their
+    first bytes in hex)."""
+    for magic, name in MAGIC_NAMES:
+        if data.startswith(magic):
+            return name
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return "WebP"
+    head = data[:64].lstrip().lower()
+    if head.startswith((b"<!doctype", b"<html", b"<?xml", b"<")):
+        return "text/HTML"
+    return f"unknown data (first bytes {data[:8].hex()})"

@@ -89,3 +89,38 @@ class CameraNotAllowedError(EdgeError):
 
     code = "camera_not_allowed"
     status = 400
+
+
+class CameraIncompleteError(CameraUnreachableError):
+    """The camera closed the connection before the whole image arrived."""
+
+    code = "camera_incomplete"
+    status = 502
+
+
+class CameraNotAnImageError(CameraUnreachableError):
+    """The camera answered 200 with something that is not a JPEG/PNG (an HTML page, say)."""
+
+    code = "camera_not_an_image"
+    status = 502
+
+
+class CameraImageTooLargeError(CameraUnreachableError):
+    """The camera sent more than max_image_bytes (413 stays for uploads: the client's fault)."""
+
+    code = "camera_image_too_large"
+    status = 502
+
+
+class QueryTooLongError(EdgeError):
+    """The query string exceeds the configured bound."""
+
+    code = "query_too_long"
+    status = 414
+
+
+class UnauthorizedError(EdgeError):
+    """The API token is configured and the request did not carry it."""
+
+    code = "unauthorized"
+    status = 401

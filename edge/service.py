@@ -3,7 +3,6 @@ log; runs a whole request (acquire -> decode -> pipeline) and records it."""
 
 from __future__ import annotations
 
-import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable
@@ -14,7 +13,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import requests
 import torch
 
 from edge.acquire import capture_url, decode_image, fetch_image
@@ -56,21 +54,11 @@ class EdgeService:
             else load_model(Path(cfg.weights_path) if cfg.weights_path else WEIGHTS_PATH)
         )
         self.log = RequestLog(cfg.request_log_size)
-        self._local = threading.local()
-
-    @property
-    def session(self) -> requests.Session:
-        """This thread's HTTP session to the camera (requests.Session is not thread-safe and
-        the server answers requests in threads; one per thread keeps its connection pool)."""
-        session = getattr(self._local, "session", None)
-        if session is None:
-            session = self._local.session = requests.Session()
-        return session
 
     def camera_bytes(self, camera_url: str | None = None) -> Callable[[], bytes]:
         """A source that fetches one JPEG from the camera (the configured one by default)."""
         url = capture_url(camera_url or self.cfg.camera_url)
-        return lambda: fetch_image(url, self.cfg, self.session)
+        return lambda: fetch_image(url, self.cfg)
 
     def run(
         self,

@@ -19,6 +19,7 @@ from edge.acquire import (
 )
 from edge.config import EdgeConfig
 from edge.errors import (
+    CameraImageTooLargeError,
     CameraNotAllowedError,
     CameraTimeoutError,
     CameraUnreachableError,
@@ -94,9 +95,12 @@ def test_dripping_camera_hits_the_total_deadline() -> None:
         fetch_image(url + "/capture", CFG)
 
 
-def test_oversized_camera_image_is_refused() -> None:
-    with camera_server([b"\xff" * 5000]) as url, pytest.raises(ImageTooLargeError, match="1000"):
-        fetch_image(capture_url(url), CFG.replace(max_image_bytes=1000))
+def test_oversized_camera_image_is_a_502_of_its_own() -> None:
+    """413 is the client's fault (an upload); a camera sending too much is a camera error."""
+    with camera_server([b"\xff" * 5000]) as url:
+        with pytest.raises(CameraImageTooLargeError, match="declares 5000 bytes, over 1000") as e:
+            fetch_image(capture_url(url), CFG.replace(max_image_bytes=1000))
+    assert (e.value.status, e.value.code) == (502, "camera_image_too_large")
 
 
 def test_decode_jpeg_and_png() -> None:

@@ -267,14 +267,16 @@ def test_missing_weights_is_a_clear_start_up_error(tmp_path: Any) -> None:
         create_app({"weights_path": str(bad)})
 
 
-def test_each_server_thread_has_its_own_camera_session(camera: str) -> None:
-    """requests.Session is not thread-safe; before, one was shared by every request thread."""
+def test_server_threads_fetch_from_the_camera_at_the_same_time(
+    camera: str, scene_jpeg: bytes
+) -> None:
+    """Each fetch has its own connection (no shared, thread-unsafe session): parallel request
+    threads all get the whole frame."""
     svc = make_app(camera).extensions["edge"]
-    seen: list[Any] = []
-    workers = [threading.Thread(target=lambda: seen.append(svc.session)) for _ in range(3)]
+    seen: list[bytes] = []
+    workers = [threading.Thread(target=lambda: seen.append(svc.camera_bytes()())) for _ in range(4)]
     for w in workers:
         w.start()
     for w in workers:
         w.join()
-    assert len({id(s) for s in seen}) == 3
-    assert svc.session is svc.session  # one per thread, kept (its connection pool is reused)
+    assert seen == [scene_jpeg] * 4
