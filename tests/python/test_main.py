@@ -43,19 +43,44 @@ def test_one_job_end_to_end_places_the_object_within_10_mm(
 
 
 def test_edge_server_down_aborts_the_job_safely_and_exits_non_zero(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from agv import system
+
+    started: list[system.CellSystem] = []
+
+    def start_and_keep(*args: object, **kwargs: object) -> system.CellSystem:
+        cell = real_start(*args, **kwargs)  # type: ignore[arg-type]
+        started.append(cell)
+        return cell
+
+    real_start = system.start_system
+    monkeypatch.setattr(system, "start_system", start_and_keep)
     edge = f"http://127.0.0.1:{closed_port()}"
-    code = main(["--jobs", "1", "--edge", edge, "--out", str(tmp_path),
-                 "--set", "edge.attempts=2", "--set", "edge.backoff_initial_s=0.01"])  # fmt: skip
+    sets = ["edge.attempts=2", "edge.backoff_initial_s=0.01", "edge_wait.total_s=0.5",
+            "edge_wait.retry_period_s=0.2"]  # fmt: skip
+    args = ["--jobs", "2", "--edge", edge, "--out", str(tmp_path)]
+    code = main(args + [a for s in sets for a in ("--set", s)])
     out = capsys.readouterr().out
     assert code == 1
     report = json.loads((tmp_path / "report.json").read_text())
-    (job,) = report["jobs"]
-    assert job["delivered"] is False
-    assert "after 2 attempts" in job["reason"] and "unreachable" in job["reason"]
+    assert [job["delivered"] for job in report["jobs"]] == [False, False]  # the run went on
+    reason = report["jobs"][0]["reason"]
+    assert "after 2 attempts" in reason and "unreachable" in reason
+    # asked at 0 s (0.3 s simulated latency), again 0.2 s later: 0.8 s, then past the 0.5 s wait
+    assert "edge server unavailable for 0.8 s (2 requests, the robot waited at the source" in reason
     assert report["state_changes"][-1]["to"] == "aborted"
-    assert "FAILED: edge server gave no delivery information" in out
+    assert "FAILED after" in out and "edge server gave no delivery information" in out
+    # ground truth: nothing placed, the robot standing at the source, wheels off
+    (cell,) = started
+    world = cell.world
+    assert world is not None
+    assert world.objects == []
+    x_mm, y_mm, heading_rad = world.cell_map.source_pose()
+    assert (world.pose.x_mm, world.pose.y_mm) == pytest.approx((x_mm, y_mm), abs=1.0)
+    assert world.pose.heading_rad == pytest.approx(heading_rad, abs=0.01)
+    assert world.wheel_commands == (0.0, 0.0)
+    assert world.track_speeds_mm_s == pytest.approx((0.0, 0.0), abs=0.1)
 
 
 def test_bad_configuration_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

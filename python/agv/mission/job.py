@@ -156,7 +156,8 @@ class MissionRunner:
         with the object; any other refusal (a 4xx: no drop area) ends the job at once."""
         wait = self.config.edge_wait
         clock = self.robot.clock
-        give_up_s = clock.now_s() + wait.total_s
+        first_s = clock.now_s()
+        give_up_s = first_s + wait.total_s
         asked = 0
         while True:
             asked += 1
@@ -168,8 +169,8 @@ class MissionRunner:
                     if asked == 1:
                         raise
                     raise EdgeError(
-                        f"edge server unavailable for {wait.total_s:.0f} s ({asked} requests, "
-                        f"the robot waited at the source): {error}",
+                        f"edge server unavailable for {clock.now_s() - first_s:.1f} s ({asked} "
+                        f"requests, the robot waited at the source holding the object): {error}",
                         status=error.status,
                         code=error.code,
                     ) from error
