@@ -135,3 +135,61 @@ def test_missing_file_is_a_map_error(tmp_path: Path):
 def test_corner_radius_too_large_is_rejected():
     text = GOOD.replace("corner_radius_mm: 150", "corner_radius_mm: 600")
     assert any("corner radius 600" in m for m in problems_of(text))
+
+
+GAP_PATH = "- {points: [S, J1]}"
+
+
+def with_gaps(gaps: str) -> str:
+    assert GAP_PATH in GOOD
+    return GOOD.replace(GAP_PATH, "- {points: [S, J1], gaps_mm: " + gaps + "}")
+
+
+def test_tape_gaps_are_parsed_sorted_and_left_out_of_the_rendered_tape():
+    import numpy as np
+
+    from agv.sim.floor import cell_floor, map_bounds_mm
+    from agv.sim.world import SimWorld
+
+    cell = parse_map(with_gaps("[[250, 250], [100, 40]]"))
+    edge = next(e for e in cell.edges if (e.a, e.b) == ("S", "J1"))
+    assert edge.gaps_mm == ((100.0, 40.0), (250.0, 250.0))
+    assert edge.length_mm == pytest.approx(560.0)  # the route still runs through the gaps
+    floor = cell_floor(cell, map_bounds_mm(cell), 2.0, seed=0)
+    intact = cell_floor(parse_map(GOOD), map_bounds_mm(cell), 2.0, seed=0)
+
+    def grey(tex, x_mm: float, y_mm: float) -> float:
+        ((c, r),) = tex.to_px(np.array([[x_mm, y_mm]])).astype(int)
+        return float(tex.image_bgr[r, c].mean())
+
+    # S is at x = -420: the gaps are x in [-320, -280] and [-170, 80]
+    for x_mm in (-300.0, -100.0, 0.0):
+        assert grey(floor, x_mm, -400.0) > 100.0 > grey(intact, x_mm, -400.0)  # wood, not tape
+    for x_mm in (-400.0, -330.0, -270.0, -200.0):
+        assert grey(floor, x_mm, -400.0) < 60.0  # tape on either side of the gaps
+    # and the onboard camera sees the gap: the view 80 mm before the long gap has less tape
+    world_gap, world_ok = SimWorld(cell, seed=1), SimWorld(parse_map(GOOD), seed=1)
+    for w in (world_gap, world_ok):
+        w.set_pose(-250.0, -400.0, 0.0)
+    dark_gap = (world_gap.render_onboard().mean(axis=2) < 60).mean()
+    dark_ok = (world_ok.render_onboard().mean(axis=2) < 60).mean()
+    assert dark_gap < dark_ok - 0.01
+
+
+@pytest.mark.parametrize(
+    ("gaps", "expected"),
+    [
+        ("[[10, 40]]", "gap [10, 40] must have a length > 0 and lie within [50, 510] mm"),
+        ("[[300, 400]]", "gap [300, 400] must have a length > 0"),
+        ("[[200, 0]]", "gap [200, 0] must have a length > 0"),
+        ("[[100, 100], [150, 40]]", "gaps starting at 100 and 150 mm overlap"),
+        ("[[100, x]]", "expected a number, got 'x'"),
+        ("[100, 40]", "expected [start_mm, length_mm], got 100"),
+        ("7", "expected a list of [start_mm, length_mm], got 7"),
+    ],
+)
+def test_bad_tape_gaps_are_rejected_with_their_place(gaps: str, expected: str):
+    (msg,) = problems_of(with_gaps(gaps))
+    line = next(i for i, t in enumerate(with_gaps(gaps).splitlines(), 1) if "gaps_mm" in t)
+    assert msg.startswith(f"line {line}, paths[0].gaps_mm"), msg
+    assert expected in msg, msg

@@ -11,12 +11,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from shapely.geometry import Polygon
+from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import unary_union
+from shapely.ops import substring, unary_union
 
 from agv.sim.coverage_fill import fill_coverage
-from agv.sim.map_model import CellMap
+from agv.sim.map_model import CellMap, Edge
 
 TAPE_BGR = (22, 20, 24)
 AREA_BGR = (30, 26, 34)
@@ -112,7 +112,18 @@ def draw_tape(tex: FloorTexture, cell_map: CellMap) -> None:
         pieces.extend(Polygon(_circle(p, half)) for p in pts[1:-1])
     for name in cell_map.junctions():
         pieces.append(Polygon(_square(np.array(cell_map.nodes[name]), half)))
-    draw_polygon(tex, unary_union(pieces), TAPE_BGR)
+    tape = unary_union(pieces)
+    cuts = [_gap_cut(edge, gap, half) for edge in cell_map.edges for gap in edge.gaps_mm]
+    if cuts:
+        tape = tape.difference(unary_union(cuts))
+    draw_polygon(tex, tape, TAPE_BGR)
+
+
+def _gap_cut(edge: Edge, gap_mm: tuple[float, float], half_mm: float) -> BaseGeometry:
+    """The area a tape gap removes: the path's stretch there, square-ended, a little wider."""
+    start_mm, length_mm = gap_mm
+    stretch = substring(LineString(edge.points_mm), start_mm, start_mm + length_mm)
+    return stretch.buffer(2.0 * half_mm, cap_style="flat")
 
 
 def _circle(centre: np.ndarray, radius: float, n: int = 24) -> np.ndarray:

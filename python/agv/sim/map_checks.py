@@ -18,6 +18,7 @@ from agv.sim.map_model import (
 from agv.sim.yaml_places import Place, place_text
 
 MIN_JUNCTION_SPACING_MM = 250.0
+MIN_GAP_END_MM = 50.0  # a tape gap keeps this far from the path's ends (junctions, terminals)
 ANGLE_TOLERANCE_RAD = math.radians(5.0)
 
 
@@ -161,7 +162,42 @@ class MapChecker:
             self.fail((*place, "corner_radius_mm"), str(exc))
             return None
         length = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
-        return Edge(raw[0], raw[-1], dense, length)
+        gaps = self.gaps(item.get("gaps_mm", []), (*place, "gaps_mm"), length)
+        if gaps is None:
+            return None
+        return Edge(raw[0], raw[-1], dense, length, gaps)
+
+    def gaps(
+        self, value: Any, place: Place, length_mm: float
+    ) -> tuple[tuple[float, float], ...] | None:
+        """Return a path's tape gaps [[start_mm, length_mm], ...], sorted, each inside the path
+        (at least MIN_GAP_END_MM from its ends) and apart; record each bad one."""
+        if not isinstance(value, list):
+            self.fail(place, f"expected a list of [start_mm, length_mm], got {value!r}")
+            return None
+        gaps: list[tuple[float, float]] = []
+        for i, gap in enumerate(value):
+            pair = self.point(gap, (*place, i)) if isinstance(gap, list) else None
+            if pair is None:
+                if not isinstance(gap, list):
+                    self.fail((*place, i), f"expected [start_mm, length_mm], got {gap!r}")
+                return None
+            start, size = pair
+            if size <= 0.0 or start < MIN_GAP_END_MM or start + size > length_mm - MIN_GAP_END_MM:
+                self.fail(
+                    (*place, i),
+                    f"gap [{start:g}, {size:g}] must have a length > 0 and lie within "
+                    f"[{MIN_GAP_END_MM:g}, {length_mm - MIN_GAP_END_MM:.0f}] mm of the path "
+                    f"(length {length_mm:.0f} mm)",
+                )
+                return None
+            gaps.append((start, size))
+        gaps.sort()
+        for (s0, n0), (s1, _) in zip(gaps[:-1], gaps[1:], strict=True):
+            if s1 < s0 + n0:
+                self.fail(place, f"gaps starting at {s0:g} and {s1:g} mm overlap")
+                return None
+        return tuple(gaps)
 
     def destinations(self, value: Any, nodes: dict[str, Any]) -> dict[int, str]:
         """Return the terminal node of each destination 1..4; record missing or extra ones."""

@@ -41,6 +41,9 @@ class Edge:
     b: str
     points_mm: np.ndarray = field(repr=False)
     length_mm: float
+    # stretches without tape: (start_mm along the path from `a`, length_mm); the route still
+    # runs through them (the tape is worn or torn there, the map does not know)
+    gaps_mm: tuple[tuple[float, float], ...] = ()
 
     def heading_at(self, node: str) -> float:
         """Heading (rad) of travel leaving `node` along this edge."""
