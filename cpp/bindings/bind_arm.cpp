@@ -2,10 +2,13 @@
 #include <agv/arm/arm_kinematics.hpp>
 
 #include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
 #include <sstream>
+#include <string>
 
 namespace py = pybind11;
 using namespace pybind11::literals;
@@ -18,6 +21,54 @@ using agv::arm::JointAngles;
 using agv::arm::JointLimits;
 
 namespace {
+
+// A target as (x, y, z) [mm]: 3 real numbers (int or float; bool, complex, strings, objects and
+// other sizes are a TypeError naming the value, where Eigen's caster dropped an imaginary part).
+Eigen::Vector3d target_of(const py::object& value) {
+  const py::array a = py::array::ensure(value);
+  const char kind = a ? a.dtype().kind() : 'O';
+  const bool shape_ok = a && a.size() == 3 && a.ndim() >= 1 && a.ndim() <= 2;
+  if (!shape_ok || (kind != 'i' && kind != 'u' && kind != 'f'))
+    throw py::type_error("target_mm = " + py::repr(value).cast<std::string>() +
+                         " must be 3 real numbers (x, y, z) in mm");
+  const auto xyz = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  return {xyz.data()[0], xyz.data()[1], xyz.data()[2]};
+}
+
+// Throws ValueError naming the target unless all its coordinates are finite.
+Eigen::Vector3d finite_target(const py::object& value) {
+  const Eigen::Vector3d t = target_of(value);
+  if (!t.allFinite()) {
+    std::ostringstream s;
+    s << "target_mm = (" << t.x() << ", " << t.y() << ", " << t.z() << ") must be finite";
+    throw py::value_error(s.str());
+  }
+  return t;
+}
+
+// Throws ValueError naming the first non-finite joint angle.
+const JointAngles& finite_joints(const JointAngles& q) {
+  const struct {
+    const char* name;
+    double value;
+  } joints[] = {{"yaw_rad", q.yaw_rad}, {"shoulder_rad", q.shoulder_rad},
+                {"elbow_rad", q.elbow_rad}};
+  for (const auto& j : joints) {
+    if (std::isfinite(j.value)) continue;
+    std::ostringstream s;
+    s << "JointAngles." << j.name << " = " << j.value << " must be finite";
+    throw py::value_error(s.str());
+  }
+  return q;
+}
+
+// Throws ValueError "reach_intervals_x: <name> = <value> must be finite" unless finite.
+void require_finite(const char* name, double value) {
+  if (std::isfinite(value)) return;
+  std::ostringstream s;
+  s << "reach_intervals_x: " << name << " = " << value << " must be finite";
+  throw py::value_error(s.str());
+}
 
 // JointLimits and ArmGeometry (dimensions and limits).
 void bind_geometry(py::module_& m) {
@@ -80,27 +131,45 @@ void bind_kinematics(py::module_& m) {
              return ArmKinematics(g);
            }),
            "geometry"_a = ArmGeometry{})
-      .def_property_readonly("geometry", &ArmKinematics::geometry)
-      .def("forward", &ArmKinematics::forward, "joints"_a,
-           "Gripping point [mm] in the robot frame for the joint angles.")
+      // A copy: a reference would let kinematics.geometry.<field> = v skip the validation.
+      .def_property_readonly("geometry", [](const ArmKinematics& k) { return k.geometry(); })
+      .def(
+          "forward",
+          [](const ArmKinematics& k, const JointAngles& q) {
+            return k.forward(finite_joints(q));
+          },
+          "joints"_a, "Gripping point [mm] in the robot frame for the (finite) joint angles.")
       .def(
           "inverse",
-          [](const ArmKinematics& k, const Eigen::Vector3d& target, ElbowMode mode) {
+          [](const ArmKinematics& k, const py::object& target, ElbowMode mode) {
             IkResult r;
-            k.inverse(target, mode, r);
+            k.inverse(target_of(target), mode, r);
             return r;
           },
           "target_mm"_a, "elbow"_a = ElbowMode::Any,
-          "Joint angles putting the gripping point at target_mm, as an IkResult.")
-      .def("reachable", &ArmKinematics::reachable, "target_mm"_a, "elbow"_a = ElbowMode::Any,
-           "True when inverse() succeeds for the target and elbow mode.")
-      .def("distance_to_workspace_mm", &ArmKinematics::distance_to_workspace_mm, "target_mm"_a,
-           "Distance [mm] from the target to the reachable workspace (0 inside).")
+          "Joint angles putting the gripping point at target_mm, as an IkResult "
+          "(status InvalidInput for a non-finite target).")
+      .def(
+          "reachable",
+          [](const ArmKinematics& k, const py::object& target, ElbowMode mode) {
+            return k.reachable(target_of(target), mode);
+          },
+          "target_mm"_a, "elbow"_a = ElbowMode::Any,
+          "True when inverse() succeeds for the target and elbow mode.")
+      .def(
+          "distance_to_workspace_mm",
+          [](const ArmKinematics& k, const py::object& target) {
+            return k.distance_to_workspace_mm(finite_target(target));
+          },
+          "target_mm"_a,
+          "Distance [mm] from the (finite) target to the reachable workspace (0 inside).")
       .def("within_limits", &ArmKinematics::within_limits, "joints"_a,
            "True when every joint is inside its limits.")
       .def(
           "reach_intervals_x",
           [](const ArmKinematics& k, double y_mm, double z_mm, ElbowMode mode) {
+            require_finite("y_mm", y_mm);
+            require_finite("z_mm", z_mm);
             std::vector<std::pair<double, double>> out;
             for (const auto& run : k.reach_intervals_x(y_mm, z_mm, mode))
               out.emplace_back(run.min_mm, run.max_mm);

@@ -15,6 +15,14 @@ using agv::control::PidParameters;
 
 namespace {
 
+// Throws ValueError "<where>: <name> = <value> must be finite" unless value is finite.
+void require_finite(const char* where, const char* name, double value) {
+  if (std::isfinite(value)) return;
+  std::ostringstream s;
+  s << where << ": " << name << " = " << value << " must be finite";
+  throw py::value_error(s.str());
+}
+
 PidParameters checked(const PidParameters& p) {
   const std::string message = agv::control::validate(p);
   if (!message.empty()) throw py::value_error(message);
@@ -69,8 +77,16 @@ void bind_pid(py::module_& m) {
   py::class_<Pid>(m, "Pid", "Discrete PID controller, time-step aware, with anti-windup")
       .def(py::init([](const PidParameters& p) { return Pid(checked(p)); }),
            "params"_a = PidParameters{})
-      .def("update", py::overload_cast<double, double>(&Pid::update), "error"_a, "dt_s"_a,
-           "One cycle on error = setpoint - measurement; returns the clamped output")
+      .def(
+          "update",
+          [](Pid& pid, double error, double dt_s) {
+            // No status to report it in: a NaN or infinite error is refused, not held silently.
+            require_finite("Pid.update", "error", error);
+            return pid.update(error, dt_s);
+          },
+          "error"_a, "dt_s"_a,
+          "One cycle on error = setpoint - measurement (ValueError if not finite); returns the "
+          "clamped output")
       .def(
           "update_measured",
           [](Pid& pid, double setpoint, double measurement, double dt_s) {
@@ -82,7 +98,8 @@ void bind_pid(py::module_& m) {
           "setpoint"_a, "measurement"_a, "dt_s"_a,
           "One cycle on a setpoint and a measurement; returns (PidOutput, PidStatus)")
       .def("reset", &Pid::reset, "Forgets the integral and the previous sample.")
-      .def_property_readonly("parameters", &Pid::parameters)
+      // A copy: a reference would let pid.parameters.kp = nan skip the validation.
+      .def_property_readonly("parameters", [](const Pid& pid) { return pid.parameters(); })
       .def_property_readonly("integral", &Pid::integral);
 }
 
@@ -99,6 +116,8 @@ void bind_control(py::module_& m) {
           s << "mix_wheels: limit = " << limit << " must be finite and > 0";
           throw py::value_error(s.str());
         }
+        require_finite("mix_wheels", "base", base);  // the core would stop silently
+        require_finite("mix_wheels", "u", u);
         const auto c = agv::control::mix_wheels(base, u, limit);
         return py::make_tuple(c.left, c.right);
       },

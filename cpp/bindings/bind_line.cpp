@@ -20,6 +20,8 @@ using agv::line::LinePipeline;
 
 namespace {
 
+constexpr int kMaxThreads = 256;  // set_num_threads' largest count
+
 std::string shape_of(const py::array& a) {
   std::ostringstream s;
   s << "(";
@@ -30,7 +32,8 @@ std::string shape_of(const py::array& a) {
 
 // A cv::Mat header over the numpy buffer (no copy): uint8, HxW or HxWx3, C-contiguous.
 cv::Mat frame_from_numpy(const py::array& a) {
-  if (!a.dtype().is(py::dtype::of<std::uint8_t>()))
+  // By kind and size, not by identity: a pickled or copied uint8 dtype is another object.
+  if (a.dtype().kind() != 'u' || a.dtype().itemsize() != 1)
     throw py::type_error("frame must have dtype uint8, got dtype " +
                          py::str(a.dtype()).cast<std::string>() + " with shape " + shape_of(a));
   if (a.ndim() != 2 && a.ndim() != 3)
@@ -91,8 +94,13 @@ void bind_params(py::module_& m) {
       .def_readwrite("exit_min_run_px", &LineParams::exit_min_run_px)
       .def_readwrite("max_path_width_px", &LineParams::max_path_width_px)
       .def("validate", &agv::line::validate, "Raises ValueError naming a bad field.")
-      .def("filter_margin_px", &agv::line::filter_margin_px,
-           "Pixels around the ROI that the filters read.");
+      .def(
+          "filter_margin_px",
+          [](const LineParams& p) {
+            agv::line::validate(p);  // the sum would overflow int for absurd iteration counts
+            return agv::line::filter_margin_px(p);
+          },
+          "Pixels around the ROI that the filters read (ValueError for invalid parameters).");
 }
 
 void bind_observation(py::module_& m) {
@@ -137,7 +145,10 @@ void bind_pipeline(py::module_& m) {
       .value("portable", CodePath::portable);
   py::class_<LinePipeline>(m, "LinePipeline", "The fast C++ line pipeline.")
       .def(py::init<const LineParams&>(), py::arg("params") = LineParams{})
-      .def_property("params", &LinePipeline::params, &LinePipeline::set_params)
+      // A copy: a reference would let pipeline.params.<field> = v skip set_params' validation.
+      .def_property(
+          "params", [](const LinePipeline& self) { return self.params(); },
+          &LinePipeline::set_params)
       .def("set_params", &LinePipeline::set_params, py::arg("params"))
       .def_property("code_path", &LinePipeline::code_path, &LinePipeline::set_code_path,
                     "best (AVX2 where present) or portable (the code a CPU without AVX2 runs).")
@@ -186,6 +197,16 @@ void bind_line(py::module_& m) {
         return reinterpret_cast<std::uintptr_t>(frame_from_numpy(frame).data);
       },
       py::arg("frame"), "Address of the buffer the C++ side wraps (the conversion of process).");
-  m.def("set_num_threads", &agv::line::set_num_threads, py::arg("threads"),
-        "Threads OpenCV of the C++ core may use (cv::setNumThreads).");
+  m.def(
+      "set_num_threads",
+      [](int threads) {
+        // OpenCV's thread pool crashes on absurd counts (2**31 - 1 segfaulted the next call).
+        if (threads < -1 || threads > kMaxThreads)
+          throw py::value_error("set_num_threads: threads = " + std::to_string(threads) +
+                                " must be in [-1, " + std::to_string(kMaxThreads) +
+                                "] (-1: OpenCV's default, 0: sequential)");
+        agv::line::set_num_threads(threads);
+      },
+      py::arg("threads"),
+      "Threads OpenCV of the C++ core may use (cv::setNumThreads; -1 default, 0 sequential).");
 }

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <random>
 
 using agv::arm::ArmGeometry;
@@ -216,6 +217,40 @@ TEST(ArmKinematics, InvalidInputs) {
   g = {};
   g.base_x_mm = -2e4;
   EXPECT_NE(agv::arm::validate(g).find("base_x_mm = -20000"), std::string::npos);
+}
+
+TEST(ArmKinematics, NaNJointsAreNeverWithinLimits) {
+  // NaN compares false with both limits, so it used to have no excess: "within limits".
+  const ArmKinematics k;
+  const double nan = std::nan("");
+  EXPECT_FALSE(k.within_limits({nan, 1.0, -1.0}));
+  EXPECT_FALSE(k.within_limits({0.0, nan, -1.0}));
+  EXPECT_FALSE(k.within_limits({0.0, 1.0, nan}));
+  EXPECT_FALSE(k.within_limits({0.0, std::numeric_limits<double>::infinity(), -1.0}));
+  EXPECT_TRUE(k.within_limits({0.0, 1.0, -1.0}));
+}
+
+TEST(ArmKinematics, MissOfAHugeTargetIsFiniteAndRight) {
+  // rho^2 overflowed to inf (and inf - inf to NaN): the miss of a 1e200 mm target was inf.
+  const ArmGeometry g;
+  const ArmKinematics k(g);
+  const double far = k.distance_to_workspace_mm({1e200, 0.0, 0.0});
+  EXPECT_TRUE(std::isfinite(far));
+  EXPECT_NEAR(far / 1e200, 1.0, 1e-12);
+  const double corner = k.distance_to_workspace_mm({1e308, 1e308, 0.0});
+  EXPECT_TRUE(std::isfinite(corner));
+  EXPECT_NEAR(corner / (std::sqrt(2.0) * 1e308), 1.0, 1e-12);
+}
+
+TEST(ArmKinematics, JointLimitsBeyondATurnAreRefused) {
+  ArmGeometry g;
+  g.shoulder = {-1e300, 1e300};  // made every miss query take half a second
+  EXPECT_NE(agv::arm::validate(g).find("ArmGeometry.shoulder = [-1e+300, 1e+300] rad must be "
+                                       "finite, within [-2 pi, 2 pi]"),
+            std::string::npos)
+      << agv::arm::validate(g);
+  g.shoulder = {-2.0 * kPi, 2.0 * kPi};
+  EXPECT_EQ(agv::arm::validate(g), "");
 }
 
 TEST(ArmKinematics, ReachIntervalOnTheFloorHandComputed) {

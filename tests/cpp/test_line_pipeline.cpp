@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string>
@@ -372,6 +373,26 @@ TEST(Params, ValidationNamesTheFieldAndValue) {
   LinePipeline pipeline;
   EXPECT_THROW(pipeline.set_params(p), std::invalid_argument);
   EXPECT_EQ(pipeline.params().roi_x_px, LineParams{}.roi_x_px);  // the old parameters stay
+}
+
+TEST(Params, ImageSidesNearIntMaxAreRefused) {
+  // The ROI at the right edge of an INT_MAX-wide image made the crop (ROI + margin) overflow int.
+  LineParams p;
+  p.image_width_px = std::numeric_limits<int>::max();
+  p.roi_x_px = p.image_width_px - p.roi_width_px;
+  try {
+    LinePipeline pipeline(p);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("image_width_px = 2147483647 is invalid: must be in "
+                                         "[8, 65536]"),
+              std::string::npos)
+        << e.what();
+  }
+  p = LineParams{};
+  p.image_height_px = 65536;
+  p.roi_y_px = 65536 - p.roi_height_px;
+  EXPECT_NO_THROW(LinePipeline{p});  // the largest side still works
 }
 
 TEST(Params, MarginIsWhatTheFiltersRead) {

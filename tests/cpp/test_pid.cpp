@@ -142,6 +142,39 @@ TEST(Pid, DenormalTimeStepGivesAFiniteOutput) {
   EXPECT_DOUBLE_EQ(pid.update(0.5, denormal), 10.0);  // a change: an infinite D, clamped
 }
 
+TEST(Pid, OverflowingTermsNeverSumToNaN) {
+  // kp e = +inf and kd (e - e_prev) = -inf used to sum to NaN, which std::clamp passed through.
+  PidParameters p;
+  p.kp = 1e308;
+  p.kd = 1e308;
+  Pid pid(p);
+  PidOutput out;
+  EXPECT_EQ(pid.update(PidInput{1e308, 0.0, kDt}, out), PidStatus::Ok);
+  EXPECT_EQ(pid.update(PidInput{1e300, 0.0, kDt}, out), PidStatus::Ok);
+  EXPECT_TRUE(std::isfinite(out.output) && std::isfinite(out.p_term) && std::isfinite(out.d_term));
+  EXPECT_DOUBLE_EQ(out.output, 0.0);  // +DBL_MAX - DBL_MAX: the terms cancel
+  // 1e308 - -1e308 overflows the error itself; with kp = 0, 0 x inf was NaN.
+  p.kp = 0.0;
+  Pid zero_kp(p);
+  EXPECT_EQ(zero_kp.update(PidInput{1e308, -1e308, kDt}, out), PidStatus::Ok);
+  EXPECT_TRUE(std::isfinite(out.output));
+}
+
+TEST(Pid, IntegralStaysFiniteWithADenormalKi) {
+  // integral_limit / ki = inf let the integral reach inf; the next opposite step made it NaN.
+  PidParameters p;
+  p.kp = 0.0;
+  p.kd = 0.0;
+  p.ki = std::numeric_limits<double>::denorm_min();
+  p.nominal_dt_s = 1e-300;
+  Pid pid(p);
+  for (double e : {1e308, -1e308, 1.0}) {
+    const double u = pid.update(e, 1e300);
+    EXPECT_TRUE(std::isfinite(u)) << e;
+    EXPECT_TRUE(std::isfinite(pid.integral())) << e;
+  }
+}
+
 TEST(Pid, DerivativeOnMeasurementIgnoresSetpointSteps) {
   PidParameters p = wide();
   p.derivative_on_measurement = true;

@@ -16,6 +16,9 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kLimitEps = 1e-9;  // [rad] round-off allowed at a joint limit
 // [mm] largest length or offset: keeps reach_intervals_x's 1 mm scan count inside an int
 constexpr double kMaxLengthMm = 10000.0;
+// [rad] largest joint limit magnitude: a turn either way (the limits search wraps by 2 pi, and
+// the miss search grids the limit box: 1e300 rad limits took half a second per query)
+constexpr double kMaxLimitRad = 2.0 * kPi;
 
 double wrap_pi(double a) { return std::remainder(a, 2.0 * kPi); }
 
@@ -63,7 +66,7 @@ std::string bad(const char* name, double value, const char* rule) {
 std::string bad_limits(const char* name, const JointLimits& l) {
   std::ostringstream s;
   s << "ArmGeometry." << name << " = [" << l.min_rad << ", " << l.max_rad
-    << "] rad must be finite with min_rad < max_rad";
+    << "] rad must be finite, within [-2 pi, 2 pi], with min_rad < max_rad";
   return s.str();
 }
 
@@ -100,7 +103,8 @@ std::string validate(const ArmGeometry& g) {
   } joints[] = {{"yaw", g.yaw}, {"shoulder", g.shoulder}, {"elbow", g.elbow}};
   for (const auto& j : joints) {
     const JointLimits& l = j.limits;
-    if (!std::isfinite(l.min_rad) || !std::isfinite(l.max_rad) || l.min_rad >= l.max_rad) {
+    if (!std::isfinite(l.min_rad) || !std::isfinite(l.max_rad) || l.min_rad >= l.max_rad ||
+        std::abs(l.min_rad) > kMaxLimitRad || std::abs(l.max_rad) > kMaxLimitRad) {
       return bad_limits(j.name, l);
     }
   }
@@ -132,6 +136,9 @@ Eigen::Vector3d ArmKinematics::forward(const JointAngles& q) const {
 }
 
 bool ArmKinematics::within_limits(const JointAngles& q) const {
+  // A NaN angle compares false with both limits: it would have no excess. It is never inside.
+  if (!std::isfinite(q.yaw_rad) || !std::isfinite(q.shoulder_rad) || !std::isfinite(q.elbow_rad))
+    return false;
   return excess(q.yaw_rad, geometry_.yaw) <= kLimitEps &&
          excess(q.shoulder_rad, geometry_.shoulder) <= kLimitEps &&
          excess(q.elbow_rad, geometry_.elbow) <= kLimitEps;
@@ -231,10 +238,11 @@ bool ArmKinematics::reachable(const Eigen::Vector3d& target_mm, ElbowMode mode) 
   return search(target_mm, mode, found, rejected) == IkStatus::Ok;
 }
 
-// Squared distance from the target (rho, psi around the yaw axis, z) to the gripping point at
-// shoulder q2 and elbow q3, with the best yaw inside its limits chosen in closed form.
-double ArmKinematics::planar_distance_sq(double q2, double q3, double rho, double psi,
-                                         double z) const {
+// Distance from the target (rho, psi around the yaw axis, z) to the gripping point at shoulder
+// q2 and elbow q3, with the best yaw inside its limits chosen in closed form. In components
+// along and across the target's direction, with hypot: no overflow for any finite target.
+double ArmKinematics::planar_distance(double q2, double q3, double rho, double psi,
+                                      double z) const {
   const double a = q2;
   const double b = q2 + q3 + forearm_phi_rad_;
   const double radial = geometry_.shoulder_offset_mm + geometry_.upper_arm_mm * std::cos(a) +
@@ -242,11 +250,12 @@ double ArmKinematics::planar_distance_sq(double q2, double q3, double rho, doubl
   const double height = geometry_.shoulder_height_mm + geometry_.upper_arm_mm * std::sin(a) +
                         forearm_eff_mm_ * std::sin(b);
   const double yaw = nearest_yaw(radial >= 0.0 ? psi : psi + kPi, geometry_.yaw);
-  const double dz = z - height;
-  return rho * rho + radial * radial - 2.0 * rho * radial * std::cos(psi - yaw) + dz * dz;
+  const double along = rho - radial * std::cos(psi - yaw);
+  const double across = radial * std::sin(psi - yaw);
+  return std::hypot(std::hypot(along, across), z - height);
 }
 
-// Pattern search for the smallest planar_distance_sq inside the joint box, from (q2, q3) with
+// Pattern search for the smallest planar_distance inside the joint box, from (q2, q3) with
 // value fv, halving the steps until they are far below a micrometre at the gripper.
 double ArmKinematics::refine(double q2, double q3, double h2, double h3, double fv, double rho,
                              double psi, double z) const {
@@ -258,7 +267,7 @@ double ArmKinematics::refine(double q2, double q3, double h2, double h3, double 
     for (const auto& t : tries) {
       const double n2 = std::clamp(q2 + t[0], s.min_rad, s.max_rad);
       const double n3 = std::clamp(q3 + t[1], e.min_rad, e.max_rad);
-      const double nv = planar_distance_sq(n2, n3, rho, psi, z);
+      const double nv = planar_distance(n2, n3, rho, psi, z);
       if (nv < fv) {
         q2 = n2;
         q3 = n3;
@@ -291,7 +300,7 @@ double ArmKinematics::distance_to_workspace_mm(const Eigen::Vector3d& target_mm)
   for (int i = 0; i < kGrid; ++i) {
     for (int j = 0; j < kGrid; ++j) {
       f[i * kGrid + j] =
-          planar_distance_sq(s.min_rad + i * step2, e.min_rad + j * step3, rho, psi, z);
+          planar_distance(s.min_rad + i * step2, e.min_rad + j * step3, rho, psi, z);
     }
   }
   // Refine from every grid-local minimum (the workspace boundary may have several basins).
@@ -304,7 +313,7 @@ double ArmKinematics::distance_to_workspace_mm(const Eigen::Vector3d& target_mm)
       best = std::min(best, v);
     }
   }
-  return std::sqrt(std::max(best, 0.0));
+  return best;
 }
 
 std::vector<ReachInterval> ArmKinematics::reach_intervals_x(double y_mm, double z_mm,

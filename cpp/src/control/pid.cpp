@@ -5,12 +5,17 @@
 #include <agv/control/wheel_mixer.hpp>
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <sstream>
 
 namespace agv::control {
 
 namespace {
+
+// An overflowed term (+-inf) as the largest finite double: terms of opposite signs then sum to a
+// finite number instead of inf - inf = NaN, which std::clamp would pass through.
+double finite_term(double v) { return std::clamp(v, -DBL_MAX, DBL_MAX); }
 
 std::string bad_value(const char* name, double value, const char* rule) {
   std::ostringstream s;
@@ -48,13 +53,13 @@ std::string validate(const PidParameters& p) {
 
 double Pid::derivative_term(const PidInput& in, double error, bool dt_ok) const {
   // No derivative on the first sample: there is no previous one, and a kick helps nobody.
-  if (!dt_ok || !has_previous_) return 0.0;
+  if (!dt_ok || !has_previous_ || params_.kd == 0.0) return 0.0;  // kd = 0: no 0 x inf = NaN
   const double change = params_.derivative_on_measurement
-                           ? -params_.kd * (in.measurement - previous_measurement_)
-                           : params_.kd * (error - previous_error_);
+                           ? -params_.kd * finite_term(in.measurement - previous_measurement_)
+                           : params_.kd * finite_term(error - previous_error_);
   // A denormal dt_s makes the scale infinite: no change must stay 0, not 0 x inf = NaN.
   if (change == 0.0) return 0.0;
-  return change * (params_.nominal_dt_s / in.dt_s);
+  return finite_term(change * (params_.nominal_dt_s / in.dt_s));
 }
 
 void Pid::integrate(double error, double dt_s, double unclamped) {
@@ -62,28 +67,30 @@ void Pid::integrate(double error, double dt_s, double unclamped) {
   const bool pushing_up = unclamped > params_.output_max && error > 0.0;
   const bool pushing_down = unclamped < params_.output_min && error < 0.0;
   if (params_.ki == 0.0 || pushing_up || pushing_down) return;
-  integral_ += error * dt_s / params_.nominal_dt_s;
-  const double bound = params_.integral_limit / params_.ki;
-  integral_ = std::clamp(integral_, -bound, bound);
+  // Finite bound and finite integral: a huge error x dt_s (inf) or a denormal ki (limit / ki =
+  // inf) must not leave inf in the integral, where the next opposite step would make it NaN.
+  const double bound = finite_term(params_.integral_limit / params_.ki);
+  const double sum = finite_term(integral_ + error * dt_s / params_.nominal_dt_s);
+  integral_ = std::clamp(sum, -bound, bound);
 }
 
 PidStatus Pid::update(const PidInput& in, PidOutput& out) {
   if (!std::isfinite(in.setpoint) || !std::isfinite(in.measurement)) {
     // Hold the integral action only: the error is unknown this cycle.
     out = PidOutput{};
-    out.i_term = params_.ki * integral_;
+    out.i_term = finite_term(params_.ki * integral_);
     out.output = std::clamp(out.i_term, params_.output_min, params_.output_max);
     return PidStatus::InvalidInput;
   }
   const bool dt_ok = std::isfinite(in.dt_s) && in.dt_s > 0.0;
-  const double error = in.setpoint - in.measurement;
-  out.p_term = params_.kp * error;
+  const double error = finite_term(in.setpoint - in.measurement);  // 1e308 - -1e308 = inf
+  out.p_term = finite_term(params_.kp * error);
   out.d_term = derivative_term(in, error, dt_ok);
-  out.i_term = params_.ki * integral_;
+  out.i_term = finite_term(params_.ki * integral_);
   const double unclamped = out.p_term + out.i_term + out.d_term;
   if (dt_ok) {
     integrate(error, in.dt_s, unclamped);
-    out.i_term = params_.ki * integral_;
+    out.i_term = finite_term(params_.ki * integral_);
   }
   const double sum = out.p_term + out.i_term + out.d_term;
   out.output = std::clamp(sum, params_.output_min, params_.output_max);

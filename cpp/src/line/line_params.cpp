@@ -11,6 +11,8 @@ namespace agv::line {
 namespace {
 
 constexpr int kMaxRoiSidePx = 4096;
+// Largest image side: keeps the ROI plus its filter margin inside int (no overflow in the crop).
+constexpr int kMaxImageSidePx = 65536;
 constexpr int kMaxIterations = 50;
 
 // Throws std::invalid_argument "LineParams.<field> = <value> is invalid: <rule>".
@@ -47,8 +49,8 @@ void require_roi_inside(int start, int size, int image_size, const char* field,
 }  // namespace
 
 void validate(const LineParams& p) {
-  require(p.image_width_px >= 8, "image_width_px", p.image_width_px, "must be >= 8");
-  require(p.image_height_px >= 8, "image_height_px", p.image_height_px, "must be >= 8");
+  require_in(p.image_width_px, 8, kMaxImageSidePx, "image_width_px");
+  require_in(p.image_height_px, 8, kMaxImageSidePx, "image_height_px");
   require_in(p.roi_width_px, 3, kMaxRoiSidePx, "roi_width_px");
   require_in(p.roi_height_px, 3, kMaxRoiSidePx, "roi_height_px");
   require_roi_inside(p.roi_x_px, p.roi_width_px, p.image_width_px, "roi_x_px", "roi_width_px",

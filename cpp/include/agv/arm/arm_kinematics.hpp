@@ -70,7 +70,7 @@ class ArmKinematics {
                        Candidate& c) const;
   IkStatus search(const Eigen::Vector3d& target_mm, ElbowMode mode, Candidate& found,
                   Candidate& rejected) const;
-  double planar_distance_sq(double q2, double q3, double rho, double psi, double z) const;
+  double planar_distance(double q2, double q3, double rho, double psi, double z) const;
   double refine(double q2, double q3, double h2, double h3, double fv, double rho, double psi,
                 double z) const;
 
