@@ -86,3 +86,14 @@ def test_clock_and_bad_commands(world):
         world.set_wheels(0.0, float("nan"))
     with pytest.raises(ValueError, match="dt_s=-1"):
         world.step(-1)
+
+
+def test_a_standing_robot_does_not_turn_under_drive_noise():
+    """Before: the yaw noise of a slipping drive turned a robot at rest (0.01 rad/s per step:
+    the heading wandered by about 1 mrad per second with the wheels stopped)."""
+    noisy = SimWorld(seed=4, config=SimConfig(drive=DriveConfig(slip=0.25, yaw_noise_rad_s=0.01)))
+    before = noisy.pose
+    run(noisy, 0.0, 0.0, 2.0, pose=(before.x_mm, before.y_mm, before.heading_rad))
+    assert noisy.pose == before
+    turned = run(noisy, 0.6, 0.6, 1.0)  # and it still wanders while it drives
+    assert turned.heading_rad != 0.0 and abs(turned.heading_rad) < 0.05

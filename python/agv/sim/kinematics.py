@@ -13,6 +13,8 @@ import numpy as np
 
 from agv.sim.config import DriveConfig
 
+MOVING_MM_S = 1.0  # both tracks together slower than this: the base stands still
+
 
 @dataclass(frozen=True)
 class Pose:
@@ -51,7 +53,10 @@ def drive_step(
         nl, nr, ny = rng.standard_normal(3)
         vl *= 1.0 + cfg.speed_noise * nl
         vr *= 1.0 + cfg.speed_noise * nr
-        yaw_noise = cfg.yaw_noise_rad_s * ny
+        # the ground turns a moving base, not one at rest (the draw is made either way, so a
+        # seeded run keeps its random stream)
+        moving = abs(mean_l) + abs(mean_r) > MOVING_MM_S
+        yaw_noise = cfg.yaw_noise_rad_s * ny if moving else 0.0
     # The cell frame's z axis points into the floor: a faster left track turns right (+heading).
     omega = (vl - vr) / cfg.track_width_mm + yaw_noise
     _move_on_arc(state, 0.5 * (vl + vr), omega, dt_s)
