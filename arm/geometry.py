@@ -65,9 +65,22 @@ class ArmGeometry:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if isinstance(value, JointLimits):
-                value = _core.JointLimits(value.min_rad, value.max_rad)
+                value = _core.JointLimits(
+                    _number(value.min_rad, f.name), _number(value.max_rad, f.name)
+                )
+            elif f.name in ("yaw", "shoulder", "elbow"):
+                raise TypeError(f"ArmGeometry.{f.name} = {value!r} must be a JointLimits")
+            else:
+                value = _number(value, f.name)
             setattr(core, f.name, value)
         return core
+
+
+def _number(value: Any, name: str) -> float:
+    """value as a float; TypeError naming the field for anything but an int or a float."""
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise TypeError(f"ArmGeometry.{name} = {value!r} must be a number")
+    return float(value)
 
 
 @dataclass(frozen=True)

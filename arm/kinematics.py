@@ -8,6 +8,7 @@ creep helper the mission uses when a drop point is out of reach.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -66,8 +67,15 @@ def _elbow(elbow: Elbow) -> object:
 
 
 def _target(target_mm: Sequence[float]) -> tuple[float, float, float]:
-    if len(target_mm) != 3:
+    try:
+        size = len(target_mm)
+    except TypeError:
+        raise TypeError(f"target_mm = {target_mm!r} must be a sequence (x, y, z) in mm") from None
+    if size != 3:
         raise ValueError(f"target_mm = {target_mm!r} must be (x, y, z) in mm")
+    # Real numbers only: float() would drop a complex value's imaginary part, or parse a string
+    if not all(isinstance(v, numbers.Real) for v in target_mm):
+        raise TypeError(f"target_mm = {target_mm!r} must be 3 real numbers (x, y, z) in mm")
     x, y, z = (float(v) for v in target_mm)
     if not all(math.isfinite(v) for v in (x, y, z)):
         raise ValueError(f"target_mm = {target_mm!r} must be finite")
@@ -131,9 +139,14 @@ class ArmKinematics:
         Driving forward by d moves the target to x - d in the robot frame. The result puts the
         target at least margin_mm inside a reachable interval (and ahead of keep_out_x_mm, if
         given), choosing the smallest |d|; 0.0 when no motion is needed.
-        Raises UnreachableError when no x along the line (y, z) is reachable.
+        Raises UnreachableError when no x along the line (y, z) is reachable, ValueError for a
+        non-finite target or keep-out, or a negative or non-finite margin.
         """
         x, y, z = _target(target_mm)
+        if not math.isfinite(margin_mm) or margin_mm < 0.0:
+            raise ValueError(f"margin_mm = {margin_mm!r} must be finite and >= 0")
+        if keep_out_x_mm is not None and not math.isfinite(keep_out_x_mm):
+            raise ValueError(f"keep_out_x_mm = {keep_out_x_mm!r} must be finite or None")
         best: float | None = None
         for lo, hi in self.reach_intervals_x(y, z, elbow):
             lo = max(lo, keep_out_x_mm) if keep_out_x_mm is not None else lo

@@ -230,6 +230,14 @@ TEST(ArmKinematics, NaNJointsAreNeverWithinLimits) {
   EXPECT_TRUE(k.within_limits({0.0, 1.0, -1.0}));
 }
 
+TEST(ArmKinematics, ForwardOfHugeFiniteAnglesIsFinite) {
+  // shoulder + elbow = 1e308 + 1e308 overflowed to inf, and cos(inf) made the point NaN.
+  const ArmKinematics k;
+  const Vector3d p = k.forward({0.0, 1e308, 1e308});
+  EXPECT_TRUE(p.allFinite()) << p.transpose();
+  EXPECT_LE((p - Vector3d(45.0, 0.0, 115.0)).norm(), 250.0 + 1e-9);
+}
+
 TEST(ArmKinematics, MissOfAHugeTargetIsFiniteAndRight) {
   // rho^2 overflowed to inf (and inf - inf to NaN): the miss of a 1e200 mm target was inf.
   const ArmGeometry g;

@@ -127,7 +127,10 @@ ArmKinematics::ArmKinematics(const ArmGeometry& geometry)
 
 Eigen::Vector3d ArmKinematics::forward(const JointAngles& q) const {
   const double a = q.shoulder_rad;
-  const double b = q.shoulder_rad + q.elbow_rad + forearm_phi_rad_;
+  const double sum = q.shoulder_rad + q.elbow_rad + forearm_phi_rad_;
+  // Finite angles near 1e308 rad overflow the sum to inf (cos(inf) = NaN): wrap them first.
+  const double b =
+      std::isfinite(sum) ? sum : wrap_pi(q.shoulder_rad) + wrap_pi(q.elbow_rad) + forearm_phi_rad_;
   const double r = geometry_.upper_arm_mm * std::cos(a) + forearm_eff_mm_ * std::cos(b);
   const double h = geometry_.upper_arm_mm * std::sin(a) + forearm_eff_mm_ * std::sin(b);
   const double radial = geometry_.shoulder_offset_mm + r;

@@ -3,10 +3,13 @@
 The implementation is C++ (cpp/src/control/pid.cpp): the demo's discrete PID (Kp = 1, Ki = 0,
 Kd = 1 per camera frame) made time-step aware, with output and integral limits.
 Python callers: Pid(PidParameters(kp=..., ...)) raises ValueError for bad parameters;
-pid.update(error, dt_s) -> float never raises (a bad dt_s skips integration and derivative).
+pid.update(error, dt_s) -> float raises ValueError for a NaN or infinite error, and never for a
+bad dt_s (that skips integration and derivative); pid.update_measured reports both as a PidStatus.
 """
 
 from __future__ import annotations
+
+import math
 
 from agv._core import Pid, PidOutput, PidParameters, PidStatus, mix_wheels
 
@@ -23,6 +26,10 @@ def make_pid(
     derivative_on_measurement: bool = False,
 ) -> Pid:
     """A PID with symmetric output limits [-output_limit, output_limit]; ValueError if invalid."""
+    if not isinstance(output_limit, int | float) or isinstance(output_limit, bool):
+        raise TypeError(f"output_limit = {output_limit!r} must be a number")
+    if not math.isfinite(output_limit) or output_limit <= 0.0:
+        raise ValueError(f"output_limit = {float(output_limit)!r} must be finite and > 0")
     return Pid(
         PidParameters(
             kp=kp,
