@@ -56,6 +56,10 @@ class EdgeConfig:
     min_contrast: float = 0.35
     # service
     request_log_size: int = 50
+    max_query_bytes: int = 2048  # a longer query string is refused (414) before anything runs
+    # shared token: when set, every route but /healthz and /openapi.json needs
+    # "Authorization: Bearer <token>" (or "X-API-Token: <token>"); never shown or logged
+    api_token: str = field(default="", repr=False)
     extra: dict[str, Any] = field(default_factory=dict)
 
     def replace(self, **changes: Any) -> EdgeConfig:

@@ -8,6 +8,7 @@ class EdgeError(Exception):
 
     code = "edge_error"
     status = 500
+    headers: dict[str, str] = {}  # extra response headers (WWW-Authenticate for a 401)
 
     def __init__(self, message: str) -> None:
         super().__init__(message)
@@ -124,3 +125,4 @@ class UnauthorizedError(EdgeError):
 
     code = "unauthorized"
     status = 401
+    headers = {"WWW-Authenticate": 'Bearer realm="edge"'}

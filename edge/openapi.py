@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+INT_LIST_PATTERN = r"^( *[0-9]{1,18} *(, *[0-9]{1,18} *)*)?$"  # exclude=1,3 (edge.web.params)
+
 _NUM = {"type": "number"}
 _POINT = {
     "type": "object",
@@ -107,15 +109,20 @@ _REQUESTS = {
 }
 
 
-def _query(name: str, description: str, required: bool = False, kind: str = "string") -> dict:
+def _query(
+    name: str, description: str, required: bool = False, kind: str = "string", example: Any = None
+) -> dict:
     """A query parameter object."""
-    return {
+    param = {
         "name": name,
         "in": "query",
         "required": required,
         "description": description,
         "schema": {"type": kind},
     }
+    if example is not None:
+        param["example"] = example
+    return param
 
 
 def _errors(*statuses: int) -> dict[str, Any]:
@@ -134,10 +141,10 @@ def _json(ref: str) -> dict[str, Any]:
     }
 
 
-_DEST_PARAMS = [
-    _query("destination", "only this destination (1..4)", kind="integer"),
-    _query("exclude", "destinations already served, comma-separated, e.g. 1,3"),
-]
+_EXCLUDE = _query("exclude", "destinations already served, comma-separated, e.g. 1,3")
+_EXCLUDE["schema"]["pattern"] = INT_LIST_PATTERN
+_DESTINATION = _query("destination", "only this destination (1..4)", kind="integer", example=2)
+_DEST_PARAMS = [_DESTINATION, _EXCLUDE]
 _PNG = {"200": {"description": "PNG drawing", "content": {"image/png": {}}}}
 _UPLOAD = {
     "required": True,
@@ -146,7 +153,26 @@ _UPLOAD = {
         "image/png": {"schema": {"type": "string", "format": "binary"}},
     },
 }
-_ALL_ERRORS = (400, 404, 413, 422, 502, 504)
+_ALL_ERRORS = (400, 401, 404, 413, 414, 422, 502, 504)
+_HEALTH = {
+    "type": "object",
+    "required": ["status", "model_channels", "camera_url"],
+    "properties": {
+        "status": {"type": "string", "enum": ["ok"]},
+        "model_channels": {"type": "array", "items": {"type": "integer"}},
+        "camera_url": {"type": "string"},
+    },
+}
+_SECURITY_SCHEMES = {
+    "bearerToken": {
+        "type": "http",
+        "scheme": "bearer",
+        "description": "the shared token EDGE_API_TOKEN, when the server sets one",
+    },
+    "apiTokenHeader": {"type": "apiKey", "in": "header", "name": "X-API-Token"},
+}
+# the token is optional (off unless configured): either scheme, or none ({})
+_SECURITY: list[dict[str, list[str]]] = [{"bearerToken": []}, {"apiTokenHeader": []}, {}]
 
 
 def openapi_document() -> dict[str, Any]:
@@ -160,13 +186,13 @@ def openapi_document() -> dict[str, Any]:
         "summary": "Delivery information for an uploaded image",
         "parameters": _DEST_PARAMS,
         "requestBody": _UPLOAD,
-        "responses": {**_json("Delivery"), **_errors(400, 404, 413, 422)},
+        "responses": {**_json("Delivery"), **_errors(400, 401, 404, 413, 414, 422)},
     }
     vis = {"parameters": _DEST_PARAMS, "responses": {**_PNG, **_errors(*_ALL_ERRORS)}}
     legacy = {
         "summary": "The original demo's endpoint",
         "parameters": [
-            _query("storageId", "destination 1..4", required=True, kind="integer"),
+            _query("storageId", "destination 1..4", required=True, kind="integer", example=2),
             _query("cameraHostname", "camera host[:port]; must be on the allow-list"),
             _query("cameraId", "ignored (kept for the original client)"),
         ],
@@ -180,7 +206,10 @@ def openapi_document() -> dict[str, Any]:
             "/v1/delivery/visualization": {"get": vis, "post": {**vis, "requestBody": _UPLOAD}},
             "/AI_Service/compute_deliveryInformation": {"get": legacy},
             "/v1/requests": {
-                "get": {"summary": "The last requests", "responses": _json("Requests")}
+                "get": {
+                    "summary": "The last requests",
+                    "responses": {**_json("Requests"), **_errors(401, 414)},
+                }
             },
             "/v1/requests/{request_id}/visualization": {
                 "get": {
@@ -192,16 +221,31 @@ def openapi_document() -> dict[str, Any]:
                             "schema": {"type": "string"},
                         }
                     ],
-                    "responses": {**_PNG, **_errors(404)},
+                    "responses": {**_PNG, **_errors(401, 404, 414)},
                 }
             },
             "/healthz": {
-                "get": {"summary": "Liveness", "responses": {"200": {"description": "ok"}}}
+                "get": {
+                    "summary": "Liveness (no token needed)",
+                    "security": [],
+                    "responses": {**_json("Health"), **_errors(414)},
+                }
             },
             "/openapi.json": {
-                "get": {"summary": "This document", "responses": {"200": {"description": "ok"}}}
+                "get": {
+                    "summary": "This document (no token needed)",
+                    "security": [],
+                    "responses": {
+                        "200": {
+                            "description": "ok",
+                            "content": {"application/json": {"schema": {"type": "object"}}},
+                        },
+                        **_errors(414),
+                    },
+                }
             },
         },
+        "security": _SECURITY,
         "components": {
             "schemas": {
                 "PointMm": _POINT,
@@ -210,6 +254,8 @@ def openapi_document() -> dict[str, Any]:
                 "Legacy": _LEGACY,
                 "Error": _ERROR,
                 "Requests": _REQUESTS,
-            }
+                "Health": _HEALTH,
+            },
+            "securitySchemes": _SECURITY_SCHEMES,
         },
     }

@@ -8,6 +8,7 @@ from typing import Any
 
 from flask import Blueprint, Response, redirect, render_template, url_for
 
+from edge.acquire import redacted
 from edge.model import WEIGHTS_PATH
 from edge.service import EdgeService
 from edge.web.delivery import service
@@ -26,7 +27,7 @@ def config_summary(svc: EdgeService) -> dict[str, Any]:
     cfg = svc.cfg
     weights = Path(cfg.weights_path) if cfg.weights_path else WEIGHTS_PATH
     return {
-        "camera_url": cfg.camera_url,
+        "camera_url": redacted(cfg.camera_url),
         "camera_allow_list": list(cfg.camera_allow_list),
         "model_file": weights.name,
         "model_channels": list(svc.model.channels),

@@ -34,9 +34,10 @@ def create_app(test_config: dict[str, Any] | None = None) -> Flask:
     app.extensions["edge"] = EdgeService(cfg, (test_config or {}).get("model"))
 
     from edge import ui
-    from edge.web import delivery, errors, health, legacy, requests_log
+    from edge.web import delivery, errors, guard, health, legacy, requests_log
 
     errors.init_app(app)
+    guard.init_app(app)
     app.register_blueprint(delivery.bp)
     app.register_blueprint(legacy.bp)
     app.register_blueprint(health.bp)

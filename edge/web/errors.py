@@ -4,10 +4,19 @@ from __future__ import annotations
 
 import uuid
 
-from flask import Flask, Response, g, jsonify
+from flask import Flask, Response, g, jsonify, request
 from werkzeug.exceptions import HTTPException
 
 from edge.errors import EdgeError
+
+HTTP_CODES = {
+    400: "bad_request",
+    401: "unauthorized",
+    404: "not_found",
+    405: "method_not_allowed",
+    413: "image_too_large",
+    414: "query_too_long",
+}
 
 
 def request_id() -> str:
@@ -30,14 +39,18 @@ def init_app(app: Flask) -> None:
 
     @app.errorhandler(EdgeError)
     def _edge(exc: EdgeError) -> Response:
-        return error_response(exc.status, exc.code, exc.message)
+        response = error_response(exc.status, exc.code, exc.message)
+        response.headers.update(exc.headers)
+        return response
 
     @app.errorhandler(HTTPException)
     def _http(exc: HTTPException) -> Response:
-        code = {413: "image_too_large", 404: "not_found", 405: "method_not_allowed"}.get(
-            exc.code or 500, "http_error"
-        )
-        return error_response(exc.code or 500, code, exc.description or str(exc))
+        code = HTTP_CODES.get(exc.code or 500, "http_error")
+        response = error_response(exc.code or 500, code, exc.description or str(exc))
+        for name, value in exc.get_headers():  # Allow of a 405 (RFC 9110), not the HTML type
+            if name.lower() != "content-type":
+                response.headers[name] = value
+        return response
 
     @app.errorhandler(Exception)
     def _other(exc: Exception) -> Response:
@@ -47,4 +60,7 @@ def init_app(app: Flask) -> None:
     @app.after_request
     def _header(response: Response) -> Response:
         response.headers["X-Request-ID"] = request_id()
+        if request.method == "OPTIONS" and response.status_code == 200 and not response.data:
+            response.status_code = 204  # Flask's automatic answer: Allow, and no "text/html"
+            del response.headers["Content-Type"]
         return response

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from flask import Blueprint, Response, jsonify
 
+from edge.acquire import redacted
 from edge.openapi import openapi_document
 from edge.web.delivery import service
 
@@ -18,7 +19,7 @@ def healthz() -> Response:
         {
             "status": "ok",
             "model_channels": list(svc.model.channels),
-            "camera_url": svc.cfg.camera_url,
+            "camera_url": redacted(svc.cfg.camera_url),
         }
     )
 

@@ -1,4 +1,8 @@
-"""Blueprint of the original demo's endpoint, kept so its AGV client works unchanged."""
+"""Blueprint of the original demo's endpoint, kept so its AGV client works unchanged.
+
+When EdgeConfig.api_token (EDGE_API_TOKEN) is set, this endpoint needs the token like every
+other route; the original AGV client sends none, so it works only with the token unset.
+"""
 
 from __future__ import annotations
 

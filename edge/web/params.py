@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 
 from edge.errors import BadParameterError
+from edge.openapi import INT_LIST_PATTERN
+
+INT_RE = re.compile(r"[+-]?[0-9]{1,18}")  # ASCII digits only (int() also takes "1_0", "٣")
+INT_LIST_RE = re.compile(INT_LIST_PATTERN)
 
 
 def optional_int(args: Mapping[str, str], name: str) -> int | None:
@@ -12,10 +17,9 @@ def optional_int(args: Mapping[str, str], name: str) -> int | None:
     raw = args.get(name)
     if raw is None or raw == "":
         return None
-    try:
-        return int(raw)
-    except ValueError:
-        raise BadParameterError(f"{name}={raw!r} is not an integer") from None
+    if not INT_RE.fullmatch(raw):
+        raise BadParameterError(f"{name}={raw[:80]!r} is not an integer")
+    return int(raw)
 
 
 def required_int(args: Mapping[str, str], name: str) -> int:
@@ -29,9 +33,6 @@ def required_int(args: Mapping[str, str], name: str) -> int:
 def int_list(args: Mapping[str, str], name: str) -> list[int]:
     """A comma-separated list of integers ("1,3"); empty if absent."""
     raw = args.get(name, "")
-    try:
-        return [int(p) for p in raw.split(",") if p.strip()]
-    except ValueError:
-        raise BadParameterError(
-            f"{name}={raw!r} is not a comma-separated list of integers"
-        ) from None
+    if not INT_LIST_RE.fullmatch(raw):
+        raise BadParameterError(f"{name}={raw[:80]!r} is not a comma-separated list of integers")
+    return [int(p) for p in raw.split(",") if p.strip()]
