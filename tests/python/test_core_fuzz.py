@@ -24,6 +24,7 @@ from hypothesis.extra import numpy as hnp
 
 from agv import _core
 from agv.control import make_pid
+from agv.vision import make_params
 from agv.vision import synthetic_frames as sf
 from arm.geometry import ArmGeometry, JointLimits
 from arm.kinematics import ArmKinematics, JointAngles, UnreachableError
@@ -876,3 +877,85 @@ def test_python_front_joint_angles_are_checked() -> None:
     with refused(TypeError, naming=r"ArmGeometry\.yaw = "):
         ArmKinematics(ArmGeometry(yaw=(0.0, 1.0)))  # type: ignore[arg-type]
     assert JointLimits(0.0, 1.0).contains(math.nan) is False
+
+
+# ---------------------------------------------------------------- wrong types everywhere else
+
+LINE_FIELDS = INT_FIELDS + FLOAT_FIELDS
+
+
+@FUZZ
+@given(
+    st.one_of(st.sampled_from(LINE_FIELDS), st.text(max_size=12)),
+    st.one_of(HOSTILE_INTS, HOSTILE_FLOATS, WRONG_TYPES),
+)
+@example("roi_x_px", 1.5)  # was pybind's "incompatible function arguments", naming no field
+def test_make_params_names_the_field_of_any_bad_value(name: str, value: object) -> None:
+    if name not in LINE_FIELDS:
+        with refused(ValueError, naming=rf"LineParams has no field {re.escape(repr(name))}"):
+            make_params(**{name: value})  # type: ignore[arg-type]
+        return
+    if name in INT_FIELDS:
+        fits = isinstance(value, int) and INT_MIN <= value <= INT_MAX
+    else:
+        fits = isinstance(value, float | int)
+    if not fits:
+        with refused(TypeError, naming=rf"LineParams\.{name} = {re.escape(repr(value))} must be"):
+            make_params(**{name: value})  # type: ignore[arg-type]
+        return
+    try:
+        params = make_params(**{name: value})  # type: ignore[arg-type]
+    except ValueError as err:
+        assert str(err).startswith(f"LineParams.{name} = ") or "roi_" in str(err), str(err)
+        return
+    assert getattr(params, name) == value
+    frame = _frame_for(params)
+    if frame is not None:
+        check_observation(_core.LinePipeline(params).process(frame), params)
+
+
+WRONG_ARGUMENT_CALLS: dict[str, Callable[[object], Any]] = {
+    "LinePipeline(params)": lambda v: _core.LinePipeline(v),
+    "LinePipeline.set_params": lambda v: _core.LinePipeline().set_params(v),
+    "draw_overlay(obs)": lambda v: PIPELINE.draw_overlay(np.zeros((SIZE_PX, SIZE_PX), np.uint8), v),
+    "process_reference(params)": lambda v: _core.process_reference(
+        np.zeros((SIZE_PX, SIZE_PX), np.uint8), v
+    ),
+    "LineObservation.error": lambda v: setattr(_core.LineObservation(), "error", v),
+    "PidParameters(kp)": lambda v: _core.PidParameters(kp=v),
+    "Pid.update(dt_s)": lambda v: _core.Pid().update(0.1, v),
+    "ArmKinematics(geometry)": lambda v: _core.ArmKinematics(v),
+    "ArmGeometry.yaw": lambda v: setattr(_core.ArmGeometry(), "yaw", v),
+    "JointLimits": lambda v: _core.JointLimits(v, 1.0),
+    "JointAngles": lambda v: _core.JointAngles(v, 0.0, 0.0),
+    "forward": lambda v: KIN.forward(v),
+    "within_limits": lambda v: KIN.within_limits(v),
+    "inverse(elbow)": lambda v: KIN.inverse((200.0, 0.0, 100.0), v),
+    "reach_intervals_x(y_mm)": lambda v: KIN.reach_intervals_x(v, 0.0),
+}
+
+
+@FUZZ
+@given(WRONG_TYPES, st.sampled_from(sorted(WRONG_ARGUMENT_CALLS)))
+def test_every_other_argument_refuses_the_wrong_type_by_value(value: object, call: str) -> None:
+    if isinstance(value, int | float) and call in (
+        "LineObservation.error",
+        "PidParameters(kp)",
+        "Pid.update(dt_s)",
+        "JointLimits",
+        "JointAngles",
+        "reach_intervals_x(y_mm)",
+    ):
+        WRONG_ARGUMENT_CALLS[call](value)  # a number is a valid value here
+        return
+    with refused(TypeError, naming=re.escape(repr(value))):
+        WRONG_ARGUMENT_CALLS[call](value)
+
+
+def test_results_are_read_only() -> None:
+    result = KIN.inverse((200.0, 0.0, 100.0))
+    with refused(AttributeError):
+        result.status = _core.IkStatus.Ok
+    out, _ = _core.Pid().update_measured(0.0, 0.1, 1 / 30)
+    with refused(AttributeError):
+        out.output = math.nan
