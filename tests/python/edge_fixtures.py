@@ -9,6 +9,7 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -181,3 +182,16 @@ def raw_server(handler: Callable[[socket.socket], None]) -> Iterator[str]:
         stop.set()
         thread.join(5)
         listener.close()
+
+
+@contextmanager
+def serve_app(app: Any) -> Iterator[str]:
+    """A WSGI app (the edge server) served over real HTTP on loopback, threaded; yields its URL."""
+    server = make_server("127.0.0.1", 0, app, threaded=True)
+    thread = threading.Thread(target=server.serve_forever, args=(0.05,), daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_port}"
+    finally:
+        server.shutdown()
+        thread.join(5)
