@@ -30,6 +30,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+import requests
+
+from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from agv.sim.remote_scene import render_remote_scene
 from edge.loadgen import (
     LoadReport,
@@ -43,6 +46,17 @@ from edge.loadgen import (
 )
 
 SAFE_OUTCOMES = ("recovered", "safe_stop")
+# the edge server's camera timeouts in the camera-fault runs (s)
+CAMERA_TIMEOUTS_S = {"connect": 1.0, "read": 2.0, "total": 4.0}
+# how each camera fault must be answered: (HTTP status, error code)
+CAMERA_FAULTS = {
+    "drip": (504, "camera_timeout"),
+    "stall": (504, "camera_timeout"),
+    "close_mid_body": (502, "camera_incomplete"),
+    "html": (502, "camera_not_an_image"),
+    "huge": (502, "camera_image_too_large"),
+    "error_500": (502, "camera_unreachable"),
+}
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -190,6 +204,88 @@ def print_load(load: dict[str, Any]) -> None:
     )
 
 
+def camera_faults() -> list[dict[str, Any]]:
+    """Each camera fault against the production edge server: its 502/504 within the total
+    timeout, then a good request must succeed ("recovered"); anything else is "failed"."""
+    jpeg = render_remote_scene(600, destinations_with_area=[3]).jpeg
+    env = {
+        "EDGE_CAMERA_CONNECT_TIMEOUT_S": str(CAMERA_TIMEOUTS_S["connect"]),
+        "EDGE_CAMERA_READ_TIMEOUT_S": str(CAMERA_TIMEOUTS_S["read"]),
+        "EDGE_CAMERA_TOTAL_TIMEOUT_S": str(CAMERA_TIMEOUTS_S["total"]),
+    }
+    rows = []
+    with faulty_camera(jpeg, drip_interval_s=1.0, huge_bytes=64 << 20) as camera:
+        port = free_port()
+        env["EDGE_CAMERA_URL"] = camera.url
+        with served(gunicorn_command(port, 1), port, env) as edge:
+            for mode, expected in CAMERA_FAULTS.items():
+                say(f"camera fault: {mode} ...")
+                rows.append(camera_fault_row(camera, edge.url, mode, expected))
+    return rows
+
+
+def camera_fault_row(
+    camera: FaultyCamera, url: str, mode: str, expected: tuple[int, str]
+) -> dict[str, Any]:
+    """One camera fault: the answer to it and its time; then the camera is good again and
+    the next request must succeed."""
+    camera.mode = mode
+    started = time.monotonic()
+    answer = requests.get(url + "/v1/delivery", timeout=30)
+    elapsed_s = time.monotonic() - started
+    code = answer.json().get("error", {}).get("code", "") if answer.status_code != 200 else ""
+    camera.mode = "good"
+    good_after = requests.get(url + "/v1/delivery", timeout=30).status_code == 200
+    return judge_camera_fault(mode, expected, (answer.status_code, code), elapsed_s, good_after)
+
+
+def judge_camera_fault(
+    mode: str,
+    expected: tuple[int, str],
+    got: tuple[int, str],
+    elapsed_s: float,
+    good_after: bool,
+) -> dict[str, Any]:
+    """recovered: the expected error within the total timeout (+1 s), then a good answer."""
+    in_time = elapsed_s < CAMERA_TIMEOUTS_S["total"] + 1.0
+    status, code = got
+    right = (status, code) == expected
+    return {
+        "name": f"camera_{mode}",
+        "outcome": "recovered" if right and in_time and good_after else "failed",
+        "detail": f"HTTP {status} {code} in {elapsed_s:.2f} s; next request "
+        + ("200" if good_after else "failed"),
+        "checks": {"expected_error": right, "within_timeout": in_time, "good_after": good_after},
+    }
+
+
+def robot_faults() -> list[dict[str, Any]]:
+    """Every robot-side fault scenario of agv.sim.fault_matrix, in the simulation."""
+    from agv.sim.fault_matrix import run_all
+
+    outcomes = run_all(progress=lambda name: say(f"robot fault: {name} ..."))
+    return [
+        {
+            "name": o.name,
+            "outcome": o.outcome,
+            "detail": o.detail,
+            "sim_time_s": round(o.sim_time_s, 2),
+            "checks": o.checks,
+        }
+        for o in outcomes
+    ]
+
+
+def print_faults(rows: list[dict[str, Any]]) -> None:
+    """The fault table."""
+    print(f"\nfault matrix: {len(rows)} faults")
+    print(f"{'fault':28s} {'outcome':10s} detail")
+    for r in rows:
+        print(f"{r['name']:28s} {r['outcome']:10s} {r['detail']}")
+    safe = sum(r["outcome"] in SAFE_OUTCOMES for r in rows)
+    print(f"safe (recovered or safe stop): {safe} of {len(rows)}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run what was asked, print the tables (and the JSON line)."""
     args = parse_args(argv)
@@ -204,6 +300,14 @@ def main(argv: list[str] | None = None) -> int:
             latency_ms_p95=load["target"]["latency_ms_p95"],
             latency_ms_p99=load["target"]["latency_ms_p99"],
             load=load,
+        )
+    if not args.no_faults:
+        rows = camera_faults() + robot_faults()
+        print_faults(rows)
+        totals.update(
+            faults_total=len(rows),
+            faults_safe=sum(r["outcome"] in SAFE_OUTCOMES for r in rows),
+            faults=rows,
         )
     if args.json:
         print(json.dumps(totals))
