@@ -7,10 +7,10 @@ import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 from agv.config import AgvConfig
-from agv.edge_client import RETRY_STATUSES, Delivery, EdgeClient, EdgeError
+from agv.edge_client import RETRY_STATUSES, Delivery, EdgeError
 from agv.hardware.interface import HardwareError, Robot
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.frames import cell_to_robot
@@ -25,6 +25,13 @@ from agv.runtime.watchdog import MotorWatchdog
 from agv.sim.cell_map import CellMap, Leg, plan_route
 
 LOG = logging.getLogger("agv.mission")
+
+
+class DeliverySource(Protocol):
+    """Where a job's delivery information comes from: the EdgeClient (or a test's stand-in)."""
+
+    def delivery(self, exclude: Iterable[int] = (), destination: int | None = None) -> Delivery:
+        """The delivery information for the next job; EdgeError when there is none."""
 
 
 @dataclass
@@ -64,7 +71,7 @@ class MissionRunner:
         wheels: MotorWatchdog,
         config: AgvConfig,
         cell_map: CellMap,
-        edge: EdgeClient,
+        edge: DeliverySource,
         pipeline: Any,
         arm: ArmPlanner,
         frame_source: Callable[[float], Any],
@@ -92,6 +99,9 @@ class MissionRunner:
         # on the wall clock as well as on the sim clock (on hardware the clock is the wall)
         self.wall_sleep_s: Callable[[float], None] = time.sleep
         self.log = StateLog()
+        # the gripper holds the object (picked, not yet placed): a job aborted before placing
+        # keeps it, and the next job must not open the gripper to pick (it would drop it)
+        self.holding = False
         self.loop_stats = LoopStats(1.0 / config.control.rate_hz)
         x_mm, y_mm, heading_rad = cell_map.source_pose()
         v = config.vehicle
@@ -129,8 +139,12 @@ class MissionRunner:
         return result
 
     def _job(self, ctx: DriveContext, result: JobResult, exclude: Iterable[int]) -> None:
-        ctx.change(MissionState.PICK, "at the source")
-        self.arm.pick(self.robot.arm)
+        if self.holding:
+            ctx.change(MissionState.PICK, "at the source, the object still held from before")
+        else:
+            ctx.change(MissionState.PICK, "at the source")
+            self.arm.pick(self.robot.arm)
+            self.holding = True
         ctx.change(MissionState.REQUEST, "object held")
         delivery = self._ask_edge(exclude)
         self._accept(ctx, result, delivery)
@@ -253,6 +267,7 @@ class MissionRunner:
                 self.arm.refuse_if_out_of_reach(x_r, y_r, bounded_mm)
         ctx.change(MissionState.PLACE, f"drop point at ({x_r:.0f}, {y_r:.0f}) mm in robot frame")
         self.arm.place(self.robot.arm, x_r, y_r)
+        self.holding = False
         result.placed_at_robot_mm = (x_r, y_r)
 
     def _creep(self, distance_mm: float) -> Behaviour:

@@ -220,6 +220,7 @@ class SimSession:
         x_mm, y_mm, heading_rad = self.world.cell_map.source_pose()
         self.world.set_pose(x_mm, y_mm, heading_rad)
         self.arm.holding = False
+        self.runner.holding = False
         self.runner.reset_pose(x_mm, y_mm, heading_rad)
 
     def _report(

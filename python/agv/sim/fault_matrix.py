@@ -1,0 +1,487 @@
+"""Fault injection in the simulated cell (issue 7): each fault a short scenario on one job to
+the nearest destination, judged from the simulation's ground truth (agv.sim.fault_judge).
+
+`FAULTS` maps a fault's name to its scenario; each takes an optional running `EdgeCell` (the
+sim world, its camera server and a real edge server on loopback; the edge faults start their
+own without one) and returns a FaultOutcome. `run_all()` runs them all on one EdgeCell.
+Faults that are not about the edge server ask a stand-in that knows the true drop point, so
+the fault under test is the only thing that can go wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agv.config import AgvConfig, apply_overrides
+from agv.edge_client import Delivery
+from agv.hardware.interface import HardwareError
+from agv.hardware.sim import SimArm, SimClock
+from agv.mission.job import JobResult, MissionRunner, TickRecord
+from agv.mission.run import build_sim_runner
+from agv.mission.states import MissionState, Transition
+from agv.sim.cell_map import CellMap, default_map_path, parse_map
+from agv.sim.config import DriveConfig, OnboardEffects, SimConfig
+from agv.sim.drop_areas import DropAreaTruth
+from agv.sim.fault_judge import (
+    FaultOutcome,
+    JobTruth,
+    Outcome,
+    judge,
+    object_checks,
+    robot_stopped,
+)
+from agv.sim.lighting import Lighting
+from agv.sim.outage_proxy import OutageProxy
+from agv.sim.world import SimWorld
+
+DESTINATION = 1  # the nearest destination: the shortest job (about 40 s simulated)
+AREA_SEED = 5
+WORLD_SEED = 3
+NO_EDGE_URL = "http://127.0.0.1:9"  # never asked: the stand-in answers
+FAULT_AFTER_S = 2.0  # faults mid-drive strike this long after the line following starts
+STOP_WITHIN_S = 0.2  # the wheels must be off this soon after the camera stops (sim time)
+GAP_PATH = "- {points: [S, J1]}"  # the default map's first stretch (560 mm, the source's)
+
+
+class TruthEdge:
+    """A stand-in for the edge server that gives the true drop point of the laid area."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+
+    def delivery(self, exclude: Iterable[int] = (), destination: int | None = None) -> Delivery:
+        """The true drop point of the first laid area not excluded (or of `destination`)."""
+        excluded = set(exclude)
+        areas = self.world.drop_areas
+        k = destination if destination is not None else min(set(areas) - excluded)
+        area = areas[k]
+        x_mm, y_mm = area.drop_point_mm
+        return Delivery(k, x_mm, y_mm, area.radius_mm, 1.0, "truth")
+
+
+class EdgeCell:
+    """The sim world with its camera server and a real edge server (`python -m edge`)."""
+
+    def __init__(self, seed: int = WORLD_SEED, out_dir: Path | None = None) -> None:
+        from agv.system import start_system
+
+        self._tmp = None if out_dir is not None else Path(tempfile.mkdtemp(prefix="agv-faults-"))
+        self.system = start_system(None, seed, SimConfig(), out_dir or self._tmp or Path("."))
+        assert self.system.world is not None
+        self.world: SimWorld = self.system.world
+        self.edge_url = self.system.edge_url
+
+    def fresh(self) -> None:
+        """Clear the cell for the next scenario: no areas, no objects, robot at the source."""
+        self.world.clear_objects()
+        self.world.clear_drop_areas()
+        self.world.set_wheels(0.0, 0.0)
+        self.world.set_pose(*self.world.cell_map.source_pose())
+
+    def close(self) -> None:
+        """Stop the servers, remove the temporary folder."""
+        self.system.close()
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> EdgeCell:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+@dataclasses.dataclass
+class Rig:
+    """One scenario's runner on its world, the laid area, and where the truth starts."""
+
+    world: SimWorld
+    runner: MissionRunner
+    arm: SimArm
+    clock: SimClock
+    area: DropAreaTruth
+    started_s: float
+    objects_before: int = 0
+
+    def run_job(self, index: int = 1) -> JobResult:
+        """One job; the objects placed before it are not its."""
+        self.objects_before = len(self.world.objects)
+        return self.runner.run_job(index, exclude=[])
+
+    def truth(self, result: JobResult) -> JobTruth:
+        """What the world says about the job just run."""
+        return JobTruth(
+            delivered=result.delivered,
+            placed_by_mission=result.placed_at_robot_mm is not None,
+            holding=self.arm.holding,
+            new_objects=tuple(self.world.objects[self.objects_before :]),
+            area=self.area,
+        )
+
+    def sim_time_s(self) -> float:
+        """Simulated seconds since the scenario started."""
+        return self.world.time_s - self.started_s
+
+    def on_state(self, state: MissionState, call: Callable[[Transition], None]) -> None:
+        """Call `call` with every change into `state`."""
+        self.runner.log.listeners.append(lambda t: call(t) if t.target == state else None)
+
+
+def make_rig(
+    world: SimWorld,
+    config: AgvConfig | None = None,
+    edge_url: str | None = None,
+    region_mm: tuple[float, float, float, float] | None = None,
+) -> Rig:
+    """A runner on the world, an area laid in DESTINATION; edge_url None: the TruthEdge."""
+    runner = build_sim_runner(config or AgvConfig(), world, edge_url or NO_EDGE_URL)
+    if edge_url is None:
+        runner.edge = TruthEdge(world)
+    area = world.lay_drop_area(DESTINATION, np.random.default_rng(AREA_SEED), region_mm=region_mm)
+    arm, clock = runner.robot.arm, runner.robot.clock
+    assert isinstance(arm, SimArm) and isinstance(clock, SimClock)
+    return Rig(world, runner, arm, clock, area, world.time_s)
+
+
+def outcome_text(result: JobResult) -> str:
+    """The job's end in a few words."""
+    if result.delivered:
+        return f"delivered to destination {result.destination} in {result.job_time_s:.1f} s"
+    return f"aborted after {result.job_time_s:.1f} s: {result.reason}"
+
+
+def verdict(
+    name: str, rig: Rig, result: JobResult, checks: dict[str, bool], note: str = ""
+) -> FaultOutcome:
+    """Judge the job just run on the rig."""
+    detail = outcome_text(result) + (f"; {note}" if note else "")
+    return judge(name, rig.world, rig.truth(result), detail, rig.sim_time_s(), checks)
+
+
+def guarded(name: str, scenario: Callable[..., FaultOutcome]) -> Callable[..., FaultOutcome]:
+    """The scenario, with any exception that escapes it turned into a "failed" outcome."""
+
+    @functools.wraps(scenario)
+    def run(*args: Any, **kwargs: Any) -> FaultOutcome:
+        try:
+            return scenario(*args, **kwargs)
+        except Exception as error:  # the verdict on a crash: failed, with what escaped
+            detail = f"exception escaped: {type(error).__name__}: {error}"
+            return FaultOutcome(name, "failed", detail, 0.0, {"no_exception": False})
+
+    return run
+
+
+def _cell_or_own(cell: EdgeCell | None) -> tuple[EdgeCell, bool]:
+    """The given EdgeCell made fresh, or a new one that the caller must close."""
+    if cell is not None:
+        cell.fresh()
+        return cell, False
+    return EdgeCell(), True
+
+
+def at_source(world: SimWorld) -> bool:
+    """The robot stands at the source pose (within 1 mm and 0.01 rad)."""
+    x_mm, y_mm, heading_rad = world.cell_map.source_pose()
+    pose = world.pose
+    turned = abs(math.remainder(pose.heading_rad - heading_rad, math.tau))
+    return math.hypot(pose.x_mm - x_mm, pose.y_mm - y_mm) < 1.0 and turned < 0.01
+
+
+# --- the edge server --------------------------------------------------------------------------
+def edge_down_then_back(
+    cell: EdgeCell | None = None, refuse_s: float = 1.5, unavailable_s: float = 1.5
+) -> FaultOutcome:
+    """The edge server refuses connections, then answers 503, then serves: the robot waits
+    at the source holding the object (default retry policy), then delivers."""
+    own, close = _cell_or_own(cell)
+    try:
+        with OutageProxy(own.edge_url, refuse_s, unavailable_s) as proxy:
+            rig = make_rig(own.world, edge_url=proxy.start())
+            answered: list[bool] = []
+            rig.runner.delivery_listeners.append(
+                lambda _d: answered.append(at_source(rig.world) and rig.arm.holding)
+            )
+            result = rig.run_job()
+            counts = dict(proxy.counts)
+        checks = {
+            "outage_seen_resets": counts["reset"] > 0,
+            "outage_seen_503s": counts["unavailable"] > 0,
+            "answered_while_at_source_holding": answered == [True],
+        }
+        note = f"proxy saw {counts}"
+        return verdict("edge_down_then_back", rig, result, checks, note)
+    finally:
+        if close:
+            own.close()
+
+
+def edge_down_for_good(cell: EdgeCell | None = None) -> FaultOutcome:
+    """The edge server never answers: the job aborts at the source with the object held;
+    the run goes on: once the server is back the next job delivers the held object."""
+    config = apply_overrides(
+        AgvConfig(),
+        ["edge.attempts=2", "edge.backoff_initial_s=0.05", "edge_wait.total_s=2.0",
+         "edge_wait.retry_period_s=0.5"],
+    )  # fmt: skip
+    own, close = _cell_or_own(cell)
+    try:
+        with OutageProxy(own.edge_url, math.inf) as proxy:
+            rig = make_rig(own.world, config, edge_url=proxy.start())
+            first = rig.run_job(1)
+            checks = {
+                "still_at_source": at_source(rig.world),
+                "reason_says_unavailable": "edge server unavailable" in first.reason,
+                **robot_stopped(rig.world),
+                **object_checks(rig.truth(first)),
+            }
+            first_time_s = rig.sim_time_s()
+            proxy.recover()
+            second = rig.run_job(2)
+        picks = [t.reason for t in rig.runner.log.transitions if t.target == MissionState.PICK]
+        checks["next_job_kept_the_held_object"] = "still held" in picks[-1]
+        nxt = verdict("edge_down_for_good", rig, second, {})
+        checks.update({f"next_job_{k}": v for k, v in nxt.checks.items()})
+        checks["next_job_delivered"] = nxt.outcome == "recovered"
+        outcome: Outcome = "safe_stop" if not first.delivered and all(checks.values()) else "failed"
+        detail = f"{outcome_text(first)}; next job: {nxt.detail}"
+        if outcome == "failed":
+            detail += " [failed: " + ", ".join(k for k, ok in checks.items() if not ok) + "]"
+        return FaultOutcome("edge_down_for_good", outcome, detail, first_time_s, checks)
+    finally:
+        if close:
+            own.close()
+
+
+def unreachable_drop_point(
+    cell: EdgeCell | None = None, creep_max_mm: float = 60.0
+) -> FaultOutcome:
+    """The real edge server gives the centre of an area at the far side of the square, which
+    needs more creep than the cell allows: the robot creeps the most, then refuses."""
+    config = apply_overrides(AgvConfig(), [f"placement.creep_max_mm={creep_max_mm}"])
+    own, close = _cell_or_own(cell)
+    try:
+        far_side = (70.0, 190.0, 210.0, 275.0)  # square-local: the side away from the tape
+        rig = make_rig(own.world, config, edge_url=own.edge_url, region_mm=far_side)
+        result = rig.run_job()
+        creeps = [t.reason for t in rig.runner.log.transitions if t.target == MissionState.CREEP]
+        checks = {
+            "crept_the_most_allowed": abs(result.creep_mm) == creep_max_mm,
+            "creep_said_it_was_the_most": bool(creeps) and "the most" in creeps[0],
+            "refusal_names_the_miss": "out of reach" in result.reason and "short" in result.reason,
+            "state_aborted": rig.runner.log.state == MissionState.ABORTED,
+        }
+        return verdict("unreachable_drop_point", rig, result, checks)
+    finally:
+        if close:
+            own.close()
+
+
+# --- the onboard camera -----------------------------------------------------------------------
+class CameraFault:
+    """Wraps the runner's frame source: from FAULT_AFTER_S after the line following starts,
+    frames stop (None) for `stop_s` (math.inf: for good), or the read hangs for `hang_s` and
+    fails. Records, from the world's truth, when the wheels went off after the fault."""
+
+    def __init__(self, rig: Rig, stop_s: float = math.inf, hang_s: float = 0.0) -> None:
+        self.rig = rig
+        self.stop_s = stop_s
+        self.hang_s = hang_s
+        self.strike_at_s: float | None = None
+        self.fault_s: float | None = None  # the first read that got nothing
+        self.last_frame_s: float | None = None
+        self.wheels_off_s: float | None = None
+        self.speed_after_mm_s: float | None = None  # the true speed 0.4 s after the stop
+        self._inner = rig.runner.frame_source
+        rig.runner.frame_source = self.read
+        rig.on_state(MissionState.FOLLOW, self._arm_fault)
+        rig.clock.after_step.append(self._watch)
+
+    def _arm_fault(self, transition: Transition) -> None:
+        if self.strike_at_s is None:
+            self.strike_at_s = transition.t_s + FAULT_AFTER_S
+
+    def read(self, t_s: float) -> Any:
+        """The frame, or none while the fault lasts."""
+        if self.strike_at_s is not None and t_s >= self.strike_at_s:
+            if self.fault_s is None:
+                self.fault_s = t_s
+            if self.hang_s > 0.0:
+                self.rig.clock.sleep_until(t_s + self.hang_s)  # the loop is stuck in the read
+                raise HardwareError(f"camera read hung for {self.hang_s:g} s")
+            if t_s < self.fault_s + self.stop_s:
+                return None
+        frame = self._inner(t_s)
+        if self.fault_s is None:
+            self.last_frame_s = t_s
+        return frame
+
+    def _watch(self, t_s: float) -> None:
+        if self.fault_s is None:
+            return
+        if self.wheels_off_s is None and self.rig.world.wheel_commands == (0.0, 0.0):
+            self.wheels_off_s = t_s
+        off_s = self.wheels_off_s
+        if off_s is not None and self.speed_after_mm_s is None and t_s >= off_s + 0.4:
+            self.speed_after_mm_s = max(abs(v) for v in self.rig.world.track_speeds_mm_s)
+
+    def delay_s(self) -> float:
+        """Simulated seconds from the fault to the wheels off (inf if they never went off)."""
+        if self.fault_s is None or self.wheels_off_s is None:
+            return math.inf
+        return self.wheels_off_s - self.fault_s
+
+    def checks(self) -> dict[str, bool]:
+        """The fault struck, the wheels went off within STOP_WITHIN_S, the robot came to rest."""
+        return {
+            "fault_struck_mid_drive": self.fault_s is not None,
+            "wheels_off_within_200ms": self.delay_s() <= STOP_WITHIN_S + 1e-9,
+            "at_rest_400ms_later": self.speed_after_mm_s is not None
+            and self.speed_after_mm_s < 2.0,
+        }
+
+    def note(self) -> str:
+        """The measured stop, for the detail."""
+        return f"wheels off {1e3 * self.delay_s():.0f} ms after the camera stopped (sim time)"
+
+
+def camera_frames_stop() -> FaultOutcome:
+    """Frames stop for good mid-drive: wheels off within 200 ms, then the job aborts."""
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED))
+    fault = CameraFault(rig)
+    result = rig.run_job()
+    checks = {**fault.checks(), "aborted_for_no_frames": "no camera frame" in result.reason}
+    return verdict("camera_frames_stop", rig, result, checks, fault.note())
+
+
+def camera_read_hangs(hang_s: float = 1.0) -> FaultOutcome:
+    """The camera read blocks the loop mid-drive: the motor watchdog stops the wheels."""
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED))
+    fault = CameraFault(rig, hang_s=hang_s)
+    result = rig.run_job()
+    checks = {
+        **fault.checks(),
+        "watchdog_tripped": rig.runner.wheels.trips >= 1,
+        "aborted_for_the_camera": "camera read hung" in result.reason,
+    }
+    return verdict("camera_read_hangs", rig, result, checks, fault.note())
+
+
+def camera_dropout_brief(stop_s: float = 0.5) -> FaultOutcome:
+    """Frames stop for half a second mid-drive: the robot stops, then goes on and delivers."""
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED))
+    fault = CameraFault(rig, stop_s=stop_s)
+    result = rig.run_job()
+    checks = dict(fault.checks())
+    checks.pop("at_rest_400ms_later")  # it drives on after the dropout
+    return verdict("camera_dropout_brief", rig, result, checks, fault.note())
+
+
+# --- the tape ---------------------------------------------------------------------------------
+def gap_map(start_mm: float, length_mm: float) -> CellMap:
+    """The default map with a tape gap on the source's stretch (start_mm from the source)."""
+    text = default_map_path().read_text()
+    if GAP_PATH not in text:
+        raise ValueError(f"the default map has no path {GAP_PATH!r} to put a gap on")
+    gapped = f"- {{points: [S, J1], gaps_mm: [[{start_mm:g}, {length_mm:g}]]}}"
+    return parse_map(text.replace(GAP_PATH, gapped), f"default map, gap {length_mm:g} mm")
+
+
+def tape_gap(name: str, start_mm: float, length_mm: float) -> FaultOutcome:
+    """A gap in the tape on the way out (and back)."""
+    rig = make_rig(SimWorld(gap_map(start_mm, length_mm), seed=WORLD_SEED))
+    result = rig.run_job()
+    searched = any(t.target == MissionState.SEARCH for t in rig.runner.log.transitions)
+    checks: dict[str, bool] = {}
+    if not result.delivered:
+        checks = {"searched_first": searched, "aborted_line_lost": "line lost" in result.reason}
+    note = "searched for the line" if searched else "bridged the gap"
+    return verdict(name, rig, result, checks, note)
+
+
+# --- the drive and the light ------------------------------------------------------------------
+def wheel_slip(slip: float = 0.25) -> FaultOutcome:
+    """The tracks lose `slip` of their speed to the ground (plus noise)."""
+    drive = DriveConfig(slip=slip, speed_noise=0.02, yaw_noise_rad_s=0.01)
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED, config=SimConfig(drive=drive)))
+    result = rig.run_job()
+    return verdict("wheel_slip", rig, result, {}, f"slip {slip:.0%}")
+
+
+def lighting(name: str, light: Lighting, effects: OnboardEffects | None = None) -> FaultOutcome:
+    """The whole job under one strong lighting."""
+    sim = SimConfig(lighting=light, onboard=effects or OnboardEffects())
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED, config=sim))
+    result = rig.run_job()
+    return verdict(name, rig, result, {}, f"exposure {light.exposure:g}")
+
+
+def lighting_sudden_change(after_s: float = 2.5) -> FaultOutcome:
+    """Normal light, then mid-drive the room goes dim with a hard shadow and a bright patch."""
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED, config=SimConfig(lighting=Lighting())))
+    change_at: list[float] = []
+    rig.on_state(
+        MissionState.FOLLOW, lambda t: change_at.append(t.t_s + after_s) if not change_at else None
+    )
+    changed: list[float] = []
+
+    def switch(record: TickRecord) -> None:
+        if change_at and not changed and record.t_s >= change_at[0]:
+            changed.append(record.t_s)
+            rig.world.set_lighting(SUDDEN_LIGHT)
+
+    rig.runner.tick_listeners.append(switch)
+    result = rig.run_job()
+    return verdict("lighting_sudden_change", rig, result, {"light_changed": bool(changed)})
+
+
+DIM_LIGHT = Lighting(exposure=0.3, noise_sigma=4.0)
+GLARE_LIGHT = Lighting(
+    exposure=1.5, spots=((-150.0, -400.0, 250.0, 1.5), (140.0, -250.0, 200.0, 1.4))
+)
+GLARE_EFFECTS = OnboardEffects(glare=1.0, exposure=1.2)
+SUDDEN_LIGHT = Lighting(
+    exposure=0.4,
+    gradient_per_m=(0.3, 0.0),
+    spots=((0.0, -400.0, 150.0, 0.5), (140.0, -200.0, 150.0, 1.6)),
+)
+
+FAULTS: dict[str, Callable[..., FaultOutcome]] = {
+    name: guarded(name, scenario)
+    for name, scenario in {
+        "edge_down_then_back": edge_down_then_back,
+        "edge_down_for_good": edge_down_for_good,
+        "unreachable_drop_point": unreachable_drop_point,
+        "camera_frames_stop": lambda cell=None: camera_frames_stop(),
+        "camera_read_hangs": lambda cell=None: camera_read_hangs(),
+        "camera_dropout_brief": lambda cell=None: camera_dropout_brief(),
+        "tape_gap_short": lambda cell=None: tape_gap("tape_gap_short", 250.0, 40.0),
+        "tape_gap_long": lambda cell=None: tape_gap("tape_gap_long", 150.0, 300.0),
+        "wheel_slip": lambda cell=None: wheel_slip(),
+        "lighting_dim": lambda cell=None: lighting("lighting_dim", DIM_LIGHT),
+        "lighting_glare": lambda cell=None: lighting("lighting_glare", GLARE_LIGHT, GLARE_EFFECTS),
+        "lighting_sudden_change": lambda cell=None: lighting_sudden_change(),
+    }.items()
+}
+EDGE_FAULTS = frozenset({"edge_down_then_back", "edge_down_for_good", "unreachable_drop_point"})
+
+
+def run_all(progress: Callable[[FaultOutcome], None] | None = None) -> list[FaultOutcome]:
+    """Every fault of FAULTS, the edge ones on one shared EdgeCell; progress gets each outcome."""
+    outcomes = []
+    with EdgeCell() as cell:
+        for name, scenario in FAULTS.items():
+            outcome = scenario(cell=cell) if name in EDGE_FAULTS else scenario()
+            outcomes.append(outcome)
+            if progress is not None:
+                progress(outcome)
+    return outcomes

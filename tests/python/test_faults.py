@@ -1,0 +1,228 @@
+"""Fault injection in the simulated cell (agv.sim.fault_matrix): each fault's outcome and its
+ground truth (wheels off, robot still, the object placed in its area or still held), the
+judge itself, and the outage proxy in front of the real edge server."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import requests
+
+from agv.sim import fault_matrix
+from agv.sim.fault_judge import FaultOutcome, JobTruth, judge
+from agv.sim.fault_matrix import FAULTS, EdgeCell
+from agv.sim.outage_proxy import OutageProxy
+from agv.sim.world import SimWorld
+
+ALL_FAULTS = {
+    "edge_down_then_back", "edge_down_for_good", "unreachable_drop_point",
+    "camera_frames_stop", "camera_read_hangs", "camera_dropout_brief",
+    "tape_gap_short", "tape_gap_long", "wheel_slip",
+    "lighting_dim", "lighting_glare", "lighting_sudden_change",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cell() -> Iterator[EdgeCell]:
+    with EdgeCell() as running:
+        yield running
+
+
+def assert_all_checks(outcome: FaultOutcome, *names: str) -> None:
+    """The named checks were made, and every check of the outcome holds."""
+    for name in names:
+        assert name in outcome.checks, (name, outcome)
+    assert all(outcome.checks.values()), outcome
+
+
+def test_the_registry_holds_every_fault_of_the_issue() -> None:
+    assert set(FAULTS) == ALL_FAULTS
+    assert set(FAULTS) >= fault_matrix.EDGE_FAULTS
+
+
+# --- the edge server (real, python -m edge, behind the outage proxy) ------------------------
+@pytest.mark.slow
+def test_edge_down_then_back_the_robot_waits_at_the_source_then_delivers(cell: EdgeCell) -> None:
+    outcome = FAULTS["edge_down_then_back"](cell=cell)
+    assert outcome.outcome == "recovered", outcome
+    assert_all_checks(
+        outcome, "outage_seen_resets", "outage_seen_503s", "answered_while_at_source_holding",
+        "placed_once_in_its_area", "wheels_commanded_off", "robot_still",
+    )  # fmt: skip
+    (placed,) = cell.world.objects
+    area = cell.world.drop_areas[fault_matrix.DESTINATION]
+    assert math.dist(placed.placed_mm, area.drop_point_mm) < 15.0
+
+
+@pytest.mark.slow
+def test_edge_down_for_good_aborts_at_the_source_holding_and_the_run_goes_on(
+    cell: EdgeCell,
+) -> None:
+    """Also: before, the next job's pick opened the gripper over the source and dropped the
+    object still held from the aborted job (next_job_placed_once_in_its_area failed)."""
+    outcome = FAULTS["edge_down_for_good"](cell=cell)
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "still_at_source", "object_still_held", "nothing_placed", "robot_still",
+        "next_job_kept_the_held_object", "next_job_placed_once_in_its_area", "next_job_delivered",
+    )  # fmt: skip
+    assert "edge server unavailable for 1.9 s (3 requests" in outcome.detail
+    assert len(cell.world.objects) == 1  # only the next job's delivery, nothing at the source
+
+
+@pytest.mark.slow
+def test_unreachable_drop_point_creeps_the_most_then_refuses_holding(cell: EdgeCell) -> None:
+    outcome = FAULTS["unreachable_drop_point"](cell=cell)
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "crept_the_most_allowed", "refusal_names_the_miss", "state_aborted",
+        "nothing_placed", "object_still_held", "wheels_commanded_off", "robot_still",
+    )  # fmt: skip
+    assert "drop point out of reach: still +" in outcome.detail
+    assert "after creeping +60 mm (creep_max_mm = 60); object kept" in outcome.detail
+    assert cell.world.objects == []
+
+
+# --- the onboard camera -----------------------------------------------------------------------
+def delay_ms(outcome: FaultOutcome) -> float:
+    return float(outcome.detail.split("wheels off ")[1].split(" ms")[0])
+
+
+def test_camera_frames_stop_the_wheels_go_off_within_200_ms_then_the_job_aborts() -> None:
+    outcome = FAULTS["camera_frames_stop"]()
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "fault_struck_mid_drive", "wheels_off_within_200ms", "at_rest_400ms_later",
+        "aborted_for_no_frames", "nothing_placed", "object_still_held", "robot_still",
+    )  # fmt: skip
+    # the last frame came one tick (33 ms) before the first missing one: off 200 ms after it,
+    # seen at the end of that physics step (5 ms). Before: 233 ms after the last frame.
+    assert 150.0 <= delay_ms(outcome) <= 200.0
+    assert "no camera frame for 2.0 s" in outcome.detail
+
+
+def test_camera_read_hangs_the_motor_watchdog_stops_the_wheels_within_200_ms() -> None:
+    outcome = FAULTS["camera_read_hangs"]()
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "watchdog_tripped", "wheels_off_within_200ms", "aborted_for_the_camera",
+        "object_still_held", "robot_still",
+    )  # fmt: skip
+    assert delay_ms(outcome) <= 200.0
+
+
+def test_camera_dropout_brief_the_robot_stops_then_goes_on_and_delivers() -> None:
+    outcome = FAULTS["camera_dropout_brief"]()
+    assert outcome.outcome == "recovered", outcome
+    assert_all_checks(outcome, "wheels_off_within_200ms", "placed_once_in_its_area")
+
+
+# --- the tape ---------------------------------------------------------------------------------
+def test_tape_gap_short_is_bridged_and_the_job_delivers() -> None:
+    outcome = FAULTS["tape_gap_short"]()
+    assert outcome.outcome == "recovered", outcome
+    assert_all_checks(outcome, "placed_once_in_its_area", "robot_still")
+    assert "bridged the gap" in outcome.detail
+
+
+def test_tape_gap_long_search_then_safe_stop_holding_the_object() -> None:
+    outcome = FAULTS["tape_gap_long"]()
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "searched_first", "aborted_line_lost", "nothing_placed", "object_still_held",
+        "wheels_commanded_off", "robot_still",
+    )  # fmt: skip
+
+
+# --- slip and light: success or a safe stop, never a failure ---------------------------------
+@pytest.mark.parametrize(
+    "name", ["wheel_slip", "lighting_dim", "lighting_glare", "lighting_sudden_change"]
+)
+def test_slip_and_lighting_end_delivered_or_safely_stopped(name: str) -> None:
+    outcome = FAULTS[name]()
+    assert outcome.outcome in {"recovered", "safe_stop"}, outcome
+    assert_all_checks(outcome, "wheels_commanded_off", "robot_still", "tracks_at_rest")
+    if outcome.outcome == "recovered":
+        assert outcome.checks["placed_once_in_its_area"]
+    else:
+        assert outcome.checks["nothing_placed"] and outcome.checks["object_still_held"]
+
+
+# --- the judge must be able to say "failed" ---------------------------------------------------
+@pytest.fixture(scope="module")
+def world() -> SimWorld:
+    return SimWorld(None, seed=1)
+
+
+def held_job() -> JobTruth:
+    return JobTruth(
+        delivered=False, placed_by_mission=False, holding=True, new_objects=(), area=None
+    )
+
+
+def test_judge_fails_a_robot_left_moving(world: SimWorld) -> None:
+    world.set_pose(*world.cell_map.source_pose())
+    world.set_wheels(0.3, 0.3)
+    try:
+        outcome = judge("left_moving", world, held_job(), "aborted", 1.0)
+    finally:
+        world.set_wheels(0.0, 0.0)
+    assert outcome.outcome == "failed"
+    assert not outcome.checks["wheels_commanded_off"] and not outcome.checks["robot_still"]
+    assert "failed: wheels_commanded_off, robot_still, tracks_at_rest" in outcome.detail
+
+
+def test_judge_fails_an_object_dropped_on_abort_and_one_placed_outside_its_area(
+    world: SimWorld,
+) -> None:
+    world.set_wheels(0.0, 0.0)
+    world.clear_objects()
+    dropped = world.place_object(-300.0, -400.0)  # on the tape by the source
+    job = JobTruth(
+        delivered=False, placed_by_mission=False, holding=False, new_objects=(dropped,), area=None
+    )
+    outcome = judge("dropped", world, job, "aborted", 1.0)
+    assert outcome.outcome == "failed"
+    assert outcome.checks["nothing_placed"] is False
+    assert outcome.checks["object_still_held"] is False
+    area = world.lay_drop_area(2, np.random.default_rng(0))
+    job = JobTruth(
+        delivered=True, placed_by_mission=True, holding=False, new_objects=(dropped,), area=area
+    )
+    outcome = judge("misplaced", world, job, "delivered", 1.0)
+    assert outcome.outcome == "failed" and not outcome.checks["placed_once_in_its_area"]
+    world.clear_objects()
+    world.clear_drop_areas()
+
+
+def test_judge_passes_a_safe_stop_and_an_escaped_exception_fails(world: SimWorld) -> None:
+    world.set_wheels(0.0, 0.0)
+    assert judge("held", world, held_job(), "aborted", 1.0).outcome == "safe_stop"
+
+    def broken(cell: object = None) -> FaultOutcome:
+        raise RuntimeError("the scenario broke")
+
+    outcome = fault_matrix.guarded("broken", broken)()
+    assert outcome.outcome == "failed"
+    assert outcome.detail == "exception escaped: RuntimeError: the scenario broke"
+
+
+# --- the outage proxy in front of a real server -----------------------------------------------
+def test_outage_proxy_resets_then_answers_503_then_relays(cell: EdgeCell) -> None:
+    clock = [0.0]
+    with OutageProxy(cell.edge_url, 1.0, 1.0, wall_s=lambda: clock[0]) as proxy:
+        url = proxy.start()
+        with pytest.raises(requests.ConnectionError):
+            requests.get(f"{url}/healthz", timeout=2.0)
+        clock[0] = 1.5
+        answer = requests.get(f"{url}/healthz", timeout=2.0)
+        assert answer.status_code == 503
+        assert answer.json()["error"]["code"] == "unavailable"
+        clock[0] = 2.5
+        assert requests.get(f"{url}/healthz", timeout=5.0).status_code == 200
+        assert proxy.counts == {"reset": 1, "unavailable": 1, "relay": 1}
+    with pytest.raises(ValueError, match="-1"):
+        OutageProxy(cell.edge_url, -1.0)
