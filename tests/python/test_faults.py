@@ -226,3 +226,15 @@ def test_outage_proxy_resets_then_answers_503_then_relays(cell: EdgeCell) -> Non
         assert proxy.counts == {"reset": 1, "unavailable": 1, "relay": 1}
     with pytest.raises(ValueError, match="-1"):
         OutageProxy(cell.edge_url, -1.0)
+
+
+def test_run_all_runs_the_named_faults_in_order_and_reports_progress() -> None:
+    names: list[str] = []
+    outcomes = fault_matrix.run_all(names.append, names=["tape_gap_long", "camera_read_hangs"])
+    assert names == ["tape_gap_long", "camera_read_hangs"]
+    assert [(o.name, o.outcome) for o in outcomes] == [
+        ("tape_gap_long", "safe_stop"),
+        ("camera_read_hangs", "safe_stop"),
+    ]
+    with pytest.raises(KeyError, match="unknown faults \\['no_such_fault'\\]"):
+        fault_matrix.run_all(names=["no_such_fault"])

@@ -475,13 +475,24 @@ FAULTS: dict[str, Callable[..., FaultOutcome]] = {
 EDGE_FAULTS = frozenset({"edge_down_then_back", "edge_down_for_good", "unreachable_drop_point"})
 
 
-def run_all(progress: Callable[[FaultOutcome], None] | None = None) -> list[FaultOutcome]:
-    """Every fault of FAULTS, the edge ones on one shared EdgeCell; progress gets each outcome."""
+def run_all(
+    progress: Callable[[str], None] | None = None, names: Iterable[str] | None = None
+) -> list[FaultOutcome]:
+    """Every fault of FAULTS (or the named ones), the edge ones on one shared EdgeCell;
+    progress gets each fault's name before it runs."""
+    chosen = list(FAULTS) if names is None else list(names)
+    unknown = [n for n in chosen if n not in FAULTS]
+    if unknown:
+        raise KeyError(f"unknown faults {unknown} (known: {', '.join(FAULTS)})")
     outcomes = []
-    with EdgeCell() as cell:
-        for name, scenario in FAULTS.items():
-            outcome = scenario(cell=cell) if name in EDGE_FAULTS else scenario()
-            outcomes.append(outcome)
+    cell = EdgeCell() if EDGE_FAULTS.intersection(chosen) else None
+    try:
+        for name in chosen:
             if progress is not None:
-                progress(outcome)
+                progress(name)
+            scenario = FAULTS[name]
+            outcomes.append(scenario(cell=cell) if name in EDGE_FAULTS else scenario())
+    finally:
+        if cell is not None:
+            cell.close()
     return outcomes
