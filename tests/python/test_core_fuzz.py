@@ -111,6 +111,11 @@ def refused(*types: type[BaseException], naming: str | None = None) -> Iterator[
         assert re.search(naming, str(info.value)), (naming, str(info.value))
 
 
+def shown(value: float) -> str:
+    """A pattern for value as C++ streams it (6 significant digits; NaN may print as -nan)."""
+    return "-?nan" if math.isnan(value) else re.escape(f"{value:g}")
+
+
 def finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -573,7 +578,7 @@ def test_pid_output_is_finite_and_clamped_or_the_input_refused(
             assert finite(out.output, out.p_term, out.i_term, out.d_term)
             assert lo <= out.output <= hi
         elif not math.isfinite(a):
-            with refused(ValueError, naming=rf"error = {re.escape(str(a))} must be finite"):
+            with refused(ValueError, naming=rf"error = {shown(a)} must be finite"):
                 pid.update(a, dt)
         else:
             assert lo <= pid.update(a, dt) <= hi
@@ -624,12 +629,12 @@ def test_make_pid_and_pid_parameters_refuse_by_name(kp: object, limit: object, d
 @example(math.nan, 0.2, 1.0)  # was (0.0, 0.0): a NaN speed silently became a stop
 def test_mix_wheels_is_exact_or_refuses_by_name(base: float, u: float, limit: float) -> None:
     if not math.isfinite(limit) or limit <= 0.0:
-        with refused(ValueError, naming=rf"limit = {re.escape(f'{limit:g}')} must be finite"):
+        with refused(ValueError, naming=rf"limit = {shown(limit)} must be finite"):
             _core.mix_wheels(base, u, limit)
         return
     for name, value in (("base", base), ("u", u)):
         if not math.isfinite(value):
-            with refused(ValueError, naming=rf"{name} = {re.escape(str(value))} must be finite"):
+            with refused(ValueError, naming=rf"{name} = {shown(value)} must be finite"):
                 _core.mix_wheels(base, u, limit)
             return
     left, right = _core.mix_wheels(base, u, limit)
@@ -711,7 +716,8 @@ def check_ik(kin: Any, target: tuple[float, float, float], elbow: Any) -> None:
     assert result.status in (_core.IkStatus.OutOfReach, _core.IkStatus.JointLimit)
     miss = result.miss_mm
     home = kin.forward(_core.JointAngles(_mid(g.yaw), _mid(g.shoulder), _mid(g.elbow)))
-    assert miss >= 0.0 and math.isfinite(miss) == math.isfinite(math.dist(target, home))
+    # inf only where the distance itself is about to overflow (within 10x of the largest double)
+    assert miss >= 0.0 and (math.isfinite(miss) or math.dist(target, home) > 1e307)
     shoulder = (g.base_x_mm, g.base_y_mm, g.shoulder_height_mm)
     scale = 1e-9 * max(1.0, *(abs(v) for v in target))
     assert miss <= math.dist(target, home) * (1 + 1e-9) + scale
@@ -743,7 +749,7 @@ def test_forward_is_finite_or_refuses_the_angle_by_name(yaw: float, sh: float, e
     q = _core.JointAngles(yaw, sh, el)
     for name, value in (("yaw_rad", yaw), ("shoulder_rad", sh), ("elbow_rad", el)):
         if not math.isfinite(value):
-            with refused(ValueError, naming=rf"{name} = {re.escape(str(value))}"):
+            with refused(ValueError, naming=rf"{name} = {shown(value)} must be finite"):
                 KIN.forward(q)
             assert not KIN.within_limits(q)  # a NaN angle is never inside its limits
             return
@@ -818,7 +824,8 @@ def test_python_ik_front_solves_or_raises_typed_errors(target: Any, elbow: Any) 
     try:
         q = FRONT.inverse(target, elbow)
     except UnreachableError as err:
-        assert math.isfinite(err.miss_mm) and err.miss_mm >= 0.0
+        assert err.miss_mm >= 0.0
+        assert math.isfinite(err.miss_mm) or max(abs(float(v)) for v in target) > 1e307
         assert err.miss_mm == pytest.approx(FRONT.miss_mm(target), rel=1e-9, abs=1e-9)
         return
     except (TypeError, ValueError) as err:
@@ -849,9 +856,13 @@ def test_creep_is_a_finite_distance_into_reach_or_refused(
     assert math.isfinite(creep)
     x, y, z = target
     moved = x - creep
-    assert FRONT.reachable((moved, y, z))
+    if abs(creep) < 1e6:  # beyond, x - creep loses the interval's precision (1e308 - ~1e308)
+        assert FRONT.reachable((moved, y, z))
+    runs = FRONT.reach_intervals_x(y, z)
+    slack = 1e-9 * max(1.0, abs(x))
+    assert any(lo + margin - slack <= moved <= hi - margin + slack for lo, hi in runs)
     if keep_out is not None:
-        assert moved >= keep_out + margin - 1e-6
+        assert moved >= keep_out + margin - max(1e-6, slack)
 
 
 @FUZZ
