@@ -32,7 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ModelLoadError, FileNotFoundError, ValueError) as exc:
         print(f"edge server cannot start: {exc}", file=sys.stderr)
         return 2
-    app.run(host=args.host, port=args.port, threaded=True)
+    from edge.web.serving import JsonErrorRequestHandler
+
+    app.run(host=args.host, port=args.port, threaded=True, request_handler=JsonErrorRequestHandler)
     return 0
 
 

@@ -16,6 +16,7 @@ HTTP_CODES = {
     405: "method_not_allowed",
     413: "image_too_large",
     414: "query_too_long",
+    431: "headers_too_large",
 }
 
 

@@ -186,8 +186,13 @@ def raw_server(handler: Callable[[socket.socket], None]) -> Iterator[str]:
 
 @contextmanager
 def serve_app(app: Any) -> Iterator[str]:
-    """A WSGI app (the edge server) served over real HTTP on loopback, threaded; yields its URL."""
-    server = make_server("127.0.0.1", 0, app, threaded=True)
+    """A WSGI app (the edge server) served over real HTTP on loopback, threaded, as
+    `python -m edge` serves it (JSON errors for http.server's own refusals); yields its URL."""
+    from edge.web.serving import JsonErrorRequestHandler
+
+    server = make_server(
+        "127.0.0.1", 0, app, threaded=True, request_handler=JsonErrorRequestHandler
+    )
     thread = threading.Thread(target=server.serve_forever, args=(0.05,), daemon=True)
     thread.start()
     try:

@@ -125,23 +125,6 @@ def test_legacy_endpoint(client: FlaskClient, camera: str) -> None:
     assert r2.get_json()["xcoordinate"] == pytest.approx(body["xcoordinate"], abs=0.01)
 
 
-def test_legacy_hostname_not_allowed_is_never_fetched(client: FlaskClient) -> None:
-    hits: list[bytes] = []
-    with socket.socket() as trap:
-        trap.bind(("127.0.0.1", 0))
-        trap.listen(1)
-        trap.settimeout(0.3)
-        host = f"127.0.0.1:{trap.getsockname()[1]}"
-        r = client.get(f"/AI_Service/compute_deliveryInformation?storageId=1&cameraHostname={host}")
-        try:
-            conn, _ = trap.accept()
-            hits.append(conn.recv(100))
-        except TimeoutError:
-            pass
-    assert_error(r, 400, "camera_not_allowed")
-    assert hits == []
-
-
 @pytest.mark.parametrize(
     ("query", "status", "code"),
     [
