@@ -601,7 +601,7 @@ def test_pid_parameters_property_is_a_copy() -> None:
 )
 def test_make_pid_and_pid_parameters_refuse_by_name(kp: object, limit: object, dt: float) -> None:
     def make() -> Any:
-        return make_pid(kp=kp, output_limit=limit, nominal_dt_s=dt)  # type: ignore[arg-type]
+        return make_pid(kp=kp, output_limit=limit, nominal_dt_s=dt)
 
     if not isinstance(limit, float | int) or isinstance(limit, bool):
         with refused(TypeError, naming=rf"output_limit = {re.escape(repr(limit))} must be"):
@@ -904,7 +904,7 @@ LINE_FIELDS = INT_FIELDS + FLOAT_FIELDS
 def test_make_params_names_the_field_of_any_bad_value(name: str, value: object) -> None:
     if name not in LINE_FIELDS:
         with refused(ValueError, naming=rf"LineParams has no field {re.escape(repr(name))}"):
-            make_params(**{name: value})  # type: ignore[arg-type]
+            make_params(**{name: value})
         return
     if name in INT_FIELDS:
         fits = isinstance(value, int) and INT_MIN <= value <= INT_MAX
@@ -912,10 +912,10 @@ def test_make_params_names_the_field_of_any_bad_value(name: str, value: object) 
         fits = isinstance(value, float | int)
     if not fits:
         with refused(TypeError, naming=rf"LineParams\.{name} = {re.escape(repr(value))} must be"):
-            make_params(**{name: value})  # type: ignore[arg-type]
+            make_params(**{name: value})
         return
     try:
-        params = make_params(**{name: value})  # type: ignore[arg-type]
+        params = make_params(**{name: value})
     except ValueError as err:
         assert str(err).startswith(f"LineParams.{name} = ") or "roi_" in str(err), str(err)
         return
