@@ -19,7 +19,8 @@ from agv.sim.world import SimWorld
 
 ALL_FAULTS = {
     "edge_down_then_back", "edge_down_for_good", "unreachable_drop_point",
-    "camera_frames_stop", "camera_read_hangs", "camera_dropout_brief",
+    "camera_frames_stop", "camera_frames_stop_in_turn", "camera_read_hangs",
+    "camera_dropout_brief",
     "tape_gap_short", "tape_gap_long", "wheel_slip",
     "lighting_dim", "lighting_glare", "lighting_sudden_change",
 }  # fmt: skip
@@ -102,6 +103,19 @@ def test_camera_frames_stop_the_wheels_go_off_within_200_ms_then_the_job_aborts(
     # seen at the end of that physics step (5 ms). Before: 233 ms after the last frame.
     assert 150.0 <= delay_ms(outcome) <= 200.0
     assert "no camera frame for 2.0 s" in outcome.detail
+
+
+def test_camera_frames_stop_in_a_turn_the_turn_stops_within_200_ms() -> None:
+    """Before: the turn went on along its profile and its slow search (about 2 s without a
+    frame), then aborted with "did not find the branch line"."""
+    outcome = FAULTS["camera_frames_stop_in_turn"]()
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "wheels_off_within_200ms", "aborted_for_no_frames", "object_still_held",
+        "robot_still",
+    )  # fmt: skip
+    assert delay_ms(outcome) <= 200.0
+    assert "no camera frame for 0.20 s during a turn of +90 deg" in outcome.detail
 
 
 def test_camera_read_hangs_the_motor_watchdog_stops_the_wheels_within_200_ms() -> None:

@@ -92,3 +92,26 @@ def test_robot_to_cell_inverts_cell_to_robot(
 ) -> None:
     pose = Pose(x, y, heading)
     assert robot_to_cell(*cell_to_robot(px, py, pose), pose) == pytest.approx((px, py), abs=1e-6)
+
+
+def test_frame_watch_aborts_at_most_its_timeout_after_the_last_frame() -> None:
+    from agv.mission.frame_watch import FrameWatch
+    from agv.mission.ticks import MissionAbortError, TickInput
+
+    dt_s = 1.0 / 30.0
+    pose = Pose(0.0, 0.0, 0.0)
+
+    def tick(observation: object) -> TickInput:
+        return TickInput(0.0, dt_s, observation, pose, 0.0)
+
+    watch = FrameWatch(0.2, "a test turn")
+    for _ in range(100):
+        watch.update(tick(None), asked=False)  # blind ticks never count
+    watch.update(tick(object()), asked=True)
+    for _ in range(5):  # 5 ticks without a frame: the next one would still be at 200 ms
+        watch.update(tick(None), asked=True)
+    watch.update(tick(object()), asked=True)  # a frame: the count starts again
+    for _ in range(5):
+        watch.update(tick(None), asked=True)
+    with pytest.raises(MissionAbortError, match="no camera frame for 0.20 s during a test turn"):
+        watch.update(tick(None), asked=True)  # the 6th: 200 ms after the last frame

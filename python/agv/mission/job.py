@@ -239,7 +239,11 @@ class MissionRunner:
         angle_rad = (heading_rad - self.dr.pose.heading_rad) % math.tau
         angle_rad = angle_rad if angle_rad > 0.5 * math.pi else angle_rad + math.tau
         closed, turned_rad = yield from turn_to_line(
-            angle_rad, self.config.turn, self.config.vehicle, turned_since(self.dr)
+            angle_rad,
+            self.config.turn,
+            self.config.vehicle,
+            turned_since(self.dr),
+            self.config.control.frame_timeout_s,
         )
         if not closed:
             raise MissionAbortError(

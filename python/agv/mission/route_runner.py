@@ -191,7 +191,11 @@ def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
     lost = ctx.config.line_lost
     turn = ctx.config.turn
     found = yield from search_line(
-        lost.search_angle_rad, lost.search_rate_rad_s, turn.reacquire_error_max, ctx.config.vehicle
+        lost.search_angle_rad,
+        lost.search_rate_rad_s,
+        turn.reacquire_error_max,
+        ctx.config.vehicle,
+        ctx.config.control.frame_timeout_s,
     )
     if not found:
         raise MissionAbortError(
@@ -300,7 +304,9 @@ def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
         math.cos(step.heading_out_rad - step.heading_in_rad),
     )
     ctx.change(MissionState.TURN, f"turning {math.degrees(angle_rad):+.0f} deg at {step.junction}")
-    closed, _ = yield from turn_to_line(angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr))
+    closed, _ = yield from turn_to_line(
+        angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr), cfg.control.frame_timeout_s
+    )
     if not closed:
         raise MissionAbortError(f"turn at {step.junction} did not find the branch line")
     # position: the turn was in place on the junction; heading: the turn may have closed a little

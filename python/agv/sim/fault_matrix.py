@@ -288,27 +288,40 @@ def unreachable_drop_point(
 
 # --- the onboard camera -----------------------------------------------------------------------
 class CameraFault:
-    """Wraps the runner's frame source: from FAULT_AFTER_S after the line following starts,
-    frames stop (None) for `stop_s` (math.inf: for good), or the read hangs for `hang_s` and
-    fails. Records, from the world's truth, when the wheels went off after the fault."""
+    """Wraps the runner's frame source: from `after_s` after the mission enters `state` (by
+    default: FAULT_AFTER_S into the line following), frames stop (None) for `stop_s`
+    (math.inf: for good), or the read hangs for `hang_s` and fails. Records from the world's
+    truth when the wheel commands went to zero after the first read that got nothing."""
 
-    def __init__(self, rig: Rig, stop_s: float = math.inf, hang_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        rig: Rig,
+        stop_s: float = math.inf,
+        hang_s: float = 0.0,
+        state: MissionState = MissionState.FOLLOW,
+        after_s: float = FAULT_AFTER_S,
+    ) -> None:
         self.rig = rig
         self.stop_s = stop_s
         self.hang_s = hang_s
+        self.after_s = after_s
         self.strike_at_s: float | None = None
         self.fault_s: float | None = None  # the first read that got nothing
         self.last_frame_s: float | None = None
         self.wheels_off_s: float | None = None
         self.speed_after_mm_s: float | None = None  # the true speed 0.4 s after the stop
+        self._physics_t_s: float | None = None  # inside a physics step's hooks: its time
         self._inner = rig.runner.frame_source
         rig.runner.frame_source = self.read
-        rig.on_state(MissionState.FOLLOW, self._arm_fault)
+        rig.on_state(state, self._arm_fault)
+        self._set_wheels = rig.world.set_wheels
+        rig.world.set_wheels = self._record_wheels  # type: ignore[method-assign]
+        rig.clock.after_step.insert(0, self._physics_time)
         rig.clock.after_step.append(self._watch)
 
     def _arm_fault(self, transition: Transition) -> None:
         if self.strike_at_s is None:
-            self.strike_at_s = transition.t_s + FAULT_AFTER_S
+            self.strike_at_s = transition.t_s + self.after_s
 
     def read(self, t_s: float) -> Any:
         """The frame, or none while the fault lasts."""
@@ -325,11 +338,19 @@ class CameraFault:
             self.last_frame_s = t_s
         return frame
 
-    def _watch(self, t_s: float) -> None:
-        if self.fault_s is None:
-            return
-        if self.wheels_off_s is None and self.rig.world.wheel_commands == (0.0, 0.0):
+    def _record_wheels(self, left: float, right: float) -> None:
+        """The world's set_wheels, noting the first zero command after the fault: at the
+        physics step's time when the watchdog sets it inside a step, else the world's time."""
+        self._set_wheels(left, right)
+        if self.fault_s is not None and self.wheels_off_s is None and left == right == 0.0:
+            t_s = self._physics_t_s if self._physics_t_s is not None else self.rig.world.time_s
             self.wheels_off_s = t_s
+
+    def _physics_time(self, t_s: float) -> None:
+        self._physics_t_s = t_s
+
+    def _watch(self, t_s: float) -> None:
+        self._physics_t_s = None
         off_s = self.wheels_off_s
         if off_s is not None and self.speed_after_mm_s is None and t_s >= off_s + 0.4:
             self.speed_after_mm_s = max(abs(v) for v in self.rig.world.track_speeds_mm_s)
@@ -345,8 +366,8 @@ class CameraFault:
         return {
             "fault_struck_mid_drive": self.fault_s is not None,
             "wheels_off_within_200ms": self.delay_s() <= STOP_WITHIN_S + 1e-9,
-            "at_rest_400ms_later": self.speed_after_mm_s is not None
-            and self.speed_after_mm_s < 2.0,
+            # measured when the job went on past the stop (else the judge's rest checks hold)
+            "at_rest_400ms_later": self.speed_after_mm_s is None or self.speed_after_mm_s < 2.0,
         }
 
     def note(self) -> str:
@@ -374,6 +395,16 @@ def camera_read_hangs(hang_s: float = 1.0) -> FaultOutcome:
         "aborted_for_the_camera": "camera read hung" in result.reason,
     }
     return verdict("camera_read_hangs", rig, result, checks, fault.note())
+
+
+def camera_frames_stop_in_turn(after_s: float = 0.8) -> FaultOutcome:
+    """Frames stop for good during the turn at the junction: it stops within 200 ms of the
+    first frame it asks for and does not get, and the job aborts."""
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED))
+    fault = CameraFault(rig, state=MissionState.TURN, after_s=after_s)
+    result = rig.run_job()
+    checks = {**fault.checks(), "aborted_for_no_frames": "no camera frame" in result.reason}
+    return verdict("camera_frames_stop_in_turn", rig, result, checks, fault.note())
 
 
 def camera_dropout_brief(stop_s: float = 0.5) -> FaultOutcome:
@@ -462,6 +493,7 @@ FAULTS: dict[str, Callable[..., FaultOutcome]] = {
         "edge_down_for_good": edge_down_for_good,
         "unreachable_drop_point": unreachable_drop_point,
         "camera_frames_stop": lambda cell=None: camera_frames_stop(),
+        "camera_frames_stop_in_turn": lambda cell=None: camera_frames_stop_in_turn(),
         "camera_read_hangs": lambda cell=None: camera_read_hangs(),
         "camera_dropout_brief": lambda cell=None: camera_dropout_brief(),
         "tape_gap_short": lambda cell=None: tape_gap("tape_gap_short", 250.0, 40.0),
