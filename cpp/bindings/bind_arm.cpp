@@ -132,7 +132,9 @@ void bind_kinematics(py::module_& m) {
            }),
            "geometry"_a = ArmGeometry{})
       // A copy: a reference would let kinematics.geometry.<field> = v skip the validation.
-      .def_property_readonly("geometry", [](const ArmKinematics& k) { return k.geometry(); })
+      .def_property_readonly(
+          "geometry", [](const ArmKinematics& k) { return k.geometry(); },
+          "A copy of the geometry in use (changing it changes nothing: build a new ArmKinematics).")
       .def(
           "forward",
           [](const ArmKinematics& k, const JointAngles& q) {

@@ -99,7 +99,9 @@ void bind_pid(py::module_& m) {
           "One cycle on a setpoint and a measurement; returns (PidOutput, PidStatus)")
       .def("reset", &Pid::reset, "Forgets the integral and the previous sample.")
       // A copy: a reference would let pid.parameters.kp = nan skip the validation.
-      .def_property_readonly("parameters", [](const Pid& pid) { return pid.parameters(); })
+      .def_property_readonly(
+          "parameters", [](const Pid& pid) { return pid.parameters(); },
+          "A copy of the parameters in use (changing it changes nothing: build a new Pid).")
       .def_property_readonly("integral", &Pid::integral);
 }
 

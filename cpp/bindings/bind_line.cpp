@@ -148,7 +148,8 @@ void bind_pipeline(py::module_& m) {
       // A copy: a reference would let pipeline.params.<field> = v skip set_params' validation.
       .def_property(
           "params", [](const LinePipeline& self) { return self.params(); },
-          &LinePipeline::set_params)
+          &LinePipeline::set_params,
+          "A copy of the parameters; assign a whole LineParams to change them (validated).")
       .def("set_params", &LinePipeline::set_params, py::arg("params"))
       .def_property("code_path", &LinePipeline::code_path, &LinePipeline::set_code_path,
                     "best (AVX2 where present) or portable (the code a CPU without AVX2 runs).")

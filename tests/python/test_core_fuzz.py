@@ -245,6 +245,8 @@ def frame_problem(
 
 
 PIPELINE = _core.LinePipeline()
+PORTABLE = _core.LinePipeline()
+PORTABLE.code_path = _core.CodePath.portable
 ANY_FRAME = st.one_of(hostile_arrays(), fake_huge_arrays())
 
 
@@ -341,7 +343,8 @@ def test_valid_frames_give_valid_observations_equal_to_the_reference(frame: np.n
     obs = PIPELINE.process(frame)
     check_observation(obs)
     ref = _core.process_reference(frame)
-    assert repr(obs) == repr(ref)
+    assert repr(obs) == repr(ref) == repr(PORTABLE.process(frame))
+    assert np.array_equal(PIPELINE.binary_roi(), PORTABLE.binary_roi())
     assert (obs.dark_px, obs.junction, obs.end_ahead) == (ref.dark_px, ref.junction, ref.end_ahead)
     binary = PIPELINE.binary_roi()
     assert binary.shape == (90, 220) and set(np.unique(binary)) <= {0, 255}
