@@ -2,9 +2,10 @@
 
 Every dtype, ndim 0..5, odd layouts and fake huge arrays for the frame functions; NaN, infinities,
 huge and negative values and wrong types for every parameter and target. Each call must give a
-valid result or a TypeError / ValueError / OverflowError naming the bad value: never a crash, a
-hang, or a silently wrong number. Valid results are checked too (finite observation fields, a
-known junction class, FK(IK(p)) within 0.1 mm). Seeded (derandomized) throughout.
+valid result or a TypeError / ValueError naming the bad value (out-of-range ints: pybind11's
+TypeError, which shows it): never a crash, a hang, or a silently wrong number. Valid results
+are checked too (finite observation fields, a known junction class, FK(IK(p)) within 0.1 mm).
+Seeded (derandomized) throughout.
 """
 
 from __future__ import annotations
@@ -81,7 +82,7 @@ def test_every_core_name_is_fuzzed() -> None:
             for n in dir(obj)
             if not n.startswith("_") and callable(getattr(obj, n)) and n not in _FIELD_LIKE
         }
-        assert callables <= methods | {"params", "parameters", "geometry"}, name
+        assert callables <= methods, name
 
 
 # ---------------------------------------------------------------- hostile values
@@ -408,9 +409,9 @@ def test_line_params_are_validated_by_name_everywhere(case: tuple[Any, list[str]
         field = message.split(".")[1].split(" ")[0]
         assert field in changed or field.startswith("roi_"), (field, changed)
         value = getattr(params, field)
-        shown = message.split(" = ")[1].split(" is invalid")[0]
+        printed = message.split(" = ")[1].split(" is invalid")[0]
         if isinstance(value, int):
-            assert shown == str(value)
+            assert printed == str(value)  # every digit of an int field
         with refused(ValueError, naming=re.escape(message)):
             _core.LinePipeline(params)
         with refused(ValueError, naming=re.escape(message)):
