@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 import types
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,14 @@ from agv.edge_client import EdgeClientConfig
 from agv.hardware.jetank.camera import GstCameraConfig
 from agv.sim.config import SimConfig
 from arm.geometry import ArmConfig
+
+EDGE_TOKEN_ENV = "EDGE_API_TOKEN"  # the edge server's own variable: one setting for both ends
+
+
+def edge_client_config(environ: Mapping[str, str]) -> EdgeClientConfig:
+    """The edge client's defaults, with edge.api_token from $EDGE_API_TOKEN when set (a config
+    file's or --set edge.api_token still overrides it)."""
+    return EdgeClientConfig(api_token=environ.get(EDGE_TOKEN_ENV, ""))
 
 
 class ConfigError(ValueError):
@@ -194,7 +204,7 @@ class AgvConfig:
     line_lost: LineLostConfig = field(default_factory=LineLostConfig)
     placement: PlacementConfig = field(default_factory=PlacementConfig)
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
-    edge: EdgeClientConfig = field(default_factory=EdgeClientConfig)
+    edge: EdgeClientConfig = field(default_factory=lambda: edge_client_config(os.environ))
     edge_wait: EdgeWaitConfig = field(default_factory=EdgeWaitConfig)
     jetank: JetankConfig = field(default_factory=JetankConfig)
     arm: ArmConfig = field(default_factory=ArmConfig)

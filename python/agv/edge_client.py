@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import requests
@@ -45,6 +45,14 @@ class EdgeClientConfig:
     # in the simulation, the robot's clock advances by this much per request instead of by the
     # request's wall-clock time (repeatable runs); on hardware the real time passes
     sim_latency_s: float = 0.3
+    # the edge server's shared token (its EDGE_API_TOKEN), sent as "Authorization: Bearer";
+    # empty: none sent. Kept out of repr so that a logged config does not show it
+    api_token: str = field(default="", repr=False)
+
+
+def auth_headers(api_token: str) -> dict[str, str]:
+    """The header that carries the edge server's token (none when the token is empty)."""
+    return {"Authorization": f"Bearer {api_token}"} if api_token else {}
 
 
 RETRY_STATUSES = frozenset({502, 503, 504})
@@ -70,6 +78,7 @@ class EdgeClient:
         self._base_url = base_url.rstrip("/")
         self._config = config
         self._session = session or requests.Session()
+        self._session.headers.update(auth_headers(config.api_token))
         self._sleep_s = sleep_s
 
     def delivery(self, exclude: Iterable[int] = (), destination: int | None = None) -> Delivery:
