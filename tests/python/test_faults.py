@@ -21,7 +21,7 @@ ALL_FAULTS = {
     "edge_down_then_back", "edge_down_for_good", "unreachable_drop_point",
     "camera_frames_stop", "camera_frames_stop_in_turn", "camera_read_hangs",
     "camera_dropout_brief",
-    "tape_gap_short", "tape_gap_long", "wheel_slip",
+    "tape_gap_short", "tape_gap_long", "wheel_slip", "wheel_slip_moderate",
     "lighting_dim", "lighting_glare", "lighting_sudden_change",
 }  # fmt: skip
 
@@ -153,7 +153,14 @@ def test_tape_gap_long_search_then_safe_stop_holding_the_object() -> None:
 
 # --- slip and light: success or a safe stop, never a failure ---------------------------------
 @pytest.mark.parametrize(
-    "name", ["wheel_slip", "lighting_dim", "lighting_glare", "lighting_sudden_change"]
+    "name",
+    [
+        "wheel_slip",
+        "wheel_slip_moderate",
+        "lighting_dim",
+        "lighting_glare",
+        "lighting_sudden_change",
+    ],
 )
 def test_slip_and_lighting_end_delivered_or_safely_stopped(name: str) -> None:
     outcome = FAULTS[name]()

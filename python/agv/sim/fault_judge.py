@@ -15,7 +15,8 @@ from agv.sim.world import PlacedObject, SimWorld
 
 Outcome = Literal["recovered", "safe_stop", "failed"]
 
-PLACE_TOLERANCE_MM = 15.0  # a delivered object lies this close to the true drop point
+OBJECT_HALF_MM = 15.0  # half the placed block's side (SimConfig.object_size_mm = 30)
+MIN_TOLERANCE_MM = 5.0
 SETTLE_S = 0.5  # the motors' lag dies out (6 time constants)
 STILL_S = 0.5  # then the robot must not move at all for this long
 STILL_MM = 0.5
@@ -71,9 +72,22 @@ def object_checks(job: JobTruth) -> dict[str, bool]:
     right = False
     if len(job.new_objects) == 1 and job.area is not None:
         placed = job.new_objects[0].placed_mm
-        close = math.dist(placed, job.area.drop_point_mm) <= PLACE_TOLERANCE_MM
+        close = math.dist(placed, job.area.drop_point_mm) <= place_tolerance_mm(job.area)
         right = close and bool(job.area.polygon_mm.contains(Point(placed)))
     return {"placed_once_in_its_area": right, "gripper_empty": not job.holding}
+
+
+def place_tolerance_mm(area: DropAreaTruth) -> float:
+    """How far from the true drop point an object may land: the block then lies wholly inside
+    the area's largest inscribed circle, so inside the area."""
+    return max(MIN_TOLERANCE_MM, area.radius_mm - OBJECT_HALF_MM)
+
+
+def placement_error_mm(job: JobTruth) -> float | None:
+    """Distance of the (single) placed object from the true drop point, if one was placed."""
+    if len(job.new_objects) != 1 or job.area is None:
+        return None
+    return math.dist(job.new_objects[0].placed_mm, job.area.drop_point_mm)
 
 
 def judge(

@@ -37,6 +37,7 @@ from agv.sim.fault_judge import (
     Outcome,
     judge,
     object_checks,
+    placement_error_mm,
     robot_stopped,
 )
 from agv.sim.lighting import Lighting
@@ -163,8 +164,13 @@ def verdict(
     name: str, rig: Rig, result: JobResult, checks: dict[str, bool], note: str = ""
 ) -> FaultOutcome:
     """Judge the job just run on the rig."""
-    detail = outcome_text(result) + (f"; {note}" if note else "")
-    return judge(name, rig.world, rig.truth(result), detail, rig.sim_time_s(), checks)
+    truth = rig.truth(result)
+    error_mm = placement_error_mm(truth)
+    detail = outcome_text(result)
+    if error_mm is not None:
+        detail += f", placed {error_mm:.1f} mm from the true drop point"
+    detail += f"; {note}" if note else ""
+    return judge(name, rig.world, truth, detail, rig.sim_time_s(), checks)
 
 
 def guarded(name: str, scenario: Callable[..., FaultOutcome]) -> Callable[..., FaultOutcome]:
@@ -440,12 +446,12 @@ def tape_gap(name: str, start_mm: float, length_mm: float) -> FaultOutcome:
 
 
 # --- the drive and the light ------------------------------------------------------------------
-def wheel_slip(slip: float = 0.25) -> FaultOutcome:
+def wheel_slip(slip: float = 0.25, name: str = "wheel_slip") -> FaultOutcome:
     """The tracks lose `slip` of their speed to the ground (plus noise)."""
     drive = DriveConfig(slip=slip, speed_noise=0.02, yaw_noise_rad_s=0.01)
     rig = make_rig(SimWorld(None, seed=WORLD_SEED, config=SimConfig(drive=drive)))
     result = rig.run_job()
-    return verdict("wheel_slip", rig, result, {}, f"slip {slip:.0%}")
+    return verdict(name, rig, result, {}, f"slip {slip:.0%}")
 
 
 def lighting(name: str, light: Lighting, effects: OnboardEffects | None = None) -> FaultOutcome:
@@ -499,6 +505,7 @@ FAULTS: dict[str, Callable[..., FaultOutcome]] = {
         "tape_gap_short": lambda cell=None: tape_gap("tape_gap_short", 250.0, 40.0),
         "tape_gap_long": lambda cell=None: tape_gap("tape_gap_long", 150.0, 300.0),
         "wheel_slip": lambda cell=None: wheel_slip(),
+        "wheel_slip_moderate": lambda cell=None: wheel_slip(0.15, "wheel_slip_moderate"),
         "lighting_dim": lambda cell=None: lighting("lighting_dim", DIM_LIGHT),
         "lighting_glare": lambda cell=None: lighting("lighting_glare", GLARE_LIGHT, GLARE_EFFECTS),
         "lighting_sudden_change": lambda cell=None: lighting_sudden_change(),
