@@ -62,12 +62,15 @@ class SimClock:
     def sleep_until(self, t_s: float) -> None:
         """Advance the world to t_s (a no-op when already there)."""
         dt_s = t_s - self._world.time_s
-        if dt_s > 1e-12:
-            self._world.step(dt_s, self._after_physics_step)
-
-    def _after_physics_step(self, t_s: float) -> None:
-        for hook in self.after_step:
-            hook(t_s)
+        if dt_s <= 1e-12:
+            return
+        # one physics step at a time, the hooks outside the world's lock after each: the same
+        # steps world.step(dt_s) would take, with the watchdog checked as often as on hardware
+        n = self._world.physics_steps(dt_s)
+        for _ in range(n):
+            self._world.step(dt_s / n)
+            for hook in self.after_step:
+                hook(self._world.time_s)
 
 
 class SimArm:

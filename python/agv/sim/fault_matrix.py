@@ -316,13 +316,11 @@ class CameraFault:
         self.last_frame_s: float | None = None
         self.wheels_off_s: float | None = None
         self.speed_after_mm_s: float | None = None  # the true speed 0.4 s after the stop
-        self._physics_t_s: float | None = None  # inside a physics step's hooks: its time
         self._inner = rig.runner.frame_source
         rig.runner.frame_source = self.read
         rig.on_state(state, self._arm_fault)
         self._set_wheels = rig.world.set_wheels
         rig.world.set_wheels = self._record_wheels  # type: ignore[method-assign]
-        rig.clock.after_step.insert(0, self._physics_time)
         rig.clock.after_step.append(self._watch)
 
     def _arm_fault(self, transition: Transition) -> None:
@@ -345,18 +343,13 @@ class CameraFault:
         return frame
 
     def _record_wheels(self, left: float, right: float) -> None:
-        """The world's set_wheels, noting the first zero command after the fault: at the
-        physics step's time when the watchdog sets it inside a step, else the world's time."""
+        """The world's set_wheels, noting the world's time of the first zero command after
+        the fault (the loop's stop at a tick, or the watchdog's after a physics step)."""
         self._set_wheels(left, right)
         if self.fault_s is not None and self.wheels_off_s is None and left == right == 0.0:
-            t_s = self._physics_t_s if self._physics_t_s is not None else self.rig.world.time_s
-            self.wheels_off_s = t_s
-
-    def _physics_time(self, t_s: float) -> None:
-        self._physics_t_s = t_s
+            self.wheels_off_s = self.rig.world.time_s
 
     def _watch(self, t_s: float) -> None:
-        self._physics_t_s = None
         off_s = self.wheels_off_s
         if off_s is not None and self.speed_after_mm_s is None and t_s >= off_s + 0.4:
             self.speed_after_mm_s = max(abs(v) for v in self.rig.world.track_speeds_mm_s)

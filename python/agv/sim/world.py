@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -141,16 +140,17 @@ class SimWorld:
         """The left and right wheel commands in force now (ground truth of what drives)."""
         return self._cmd
 
-    def step(self, dt_s: float, on_substep: Callable[[float], object] | None = None) -> None:
-        """Advance the simulation by dt_s in equal physics steps of at most physics_dt_s;
-        on_substep(t_s) runs after each physics step (a motor watchdog checks there, as the
-        hardware's polling thread would, and may change the commands for the next step)."""
+    def physics_steps(self, dt_s: float) -> int:
+        """How many equal physics steps (each at most physics_dt_s) step(dt_s) takes."""
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s={dt_s!r} must be a finite number >= 0")
-        n = max(1, math.ceil(dt_s / self.config.physics_dt_s - 1e-9)) if dt_s > 0 else 0
+        return max(1, math.ceil(dt_s / self.config.physics_dt_s - 1e-9)) if dt_s > 0 else 0
+
+    def step(self, dt_s: float) -> None:
+        """Advance the simulation by dt_s in equal physics steps of at most physics_dt_s."""
+        n = self.physics_steps(dt_s)
         with self._lock:
-            t0_s = self._time_s
-            for i in range(n):
+            for _ in range(n):
                 drive_step(
                     self._state,
                     self._cmd[0],
@@ -159,8 +159,6 @@ class SimWorld:
                     self.config.drive,
                     self._drive_rng,
                 )
-                if on_substep is not None:
-                    on_substep(t0_s + dt_s * (i + 1) / n)
             self._time_s += dt_s
         if self.config.realtime:
             self._follow_wall_clock()
