@@ -175,6 +175,16 @@ _SECURITY_SCHEMES = {
 _SECURITY: list[dict[str, list[str]]] = [{"bearerToken": []}, {"apiTokenHeader": []}, {}]
 
 
+_DESCRIPTION = """Every error is JSON {"error": {"code", "message", "request_id"}}:
+400 bad_parameter / camera_not_allowed; 401 unauthorized (the shared token is set and the
+request lacks it); 404 unknown_destination / unknown_request / not_found; 405
+method_not_allowed (with Allow); 413 image_too_large (an upload over max_image_bytes, or an
+image whose header says more than max_image_pixels); 414 query_too_long (over max_query_bytes);
+422 image_undecodable (not a JPEG/PNG, truncated) / markers_not_found / no_drop_area /
+area_too_small; 502 camera_unreachable / camera_incomplete / camera_not_an_image /
+camera_image_too_large; 504 camera_timeout (camera_total_timeout_s covers headers and body)."""
+
+
 def openapi_document() -> dict[str, Any]:
     """The OpenAPI document as a dict."""
     delivery_get = {
@@ -200,7 +210,11 @@ def openapi_document() -> dict[str, Any]:
     }
     return {
         "openapi": "3.1.0",
-        "info": {"title": "Edge server: delivery information", "version": "1.0.0"},
+        "info": {
+            "title": "Edge server: delivery information",
+            "version": "1.0.0",
+            "description": _DESCRIPTION,
+        },
         "paths": {
             "/v1/delivery": {"get": delivery_get, "post": delivery_post},
             "/v1/delivery/visualization": {"get": vis, "post": {**vis, "requestBody": _UPLOAD}},
