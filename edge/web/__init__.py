@@ -28,7 +28,9 @@ def create_app(test_config: dict[str, Any] | None = None) -> Flask:
     """The edge server's Flask app; loads the marker model once (ModelLoadError if it cannot)."""
     app = Flask(__name__.split(".")[0], instance_relative_config=True)
     cfg = _edge_config(app, test_config)
-    app.config.from_mapping(MAX_CONTENT_LENGTH=cfg.max_image_bytes)
+    # one byte over the bound: werkzeug cuts a chunked body at MAX_CONTENT_LENGTH silently, so
+    # a body that reaches max_image_bytes + 1 is how an oversized chunked upload shows itself
+    app.config.from_mapping(MAX_CONTENT_LENGTH=cfg.max_image_bytes + 1)
     app.json.sort_keys = False  # type: ignore[attr-defined]  # keep DESIGN.md's field order
     app.config.update({k: v for k, v in (test_config or {}).items() if k.isupper()})
     app.extensions["edge"] = EdgeService(cfg, (test_config or {}).get("model"))

@@ -7,7 +7,7 @@ from typing import Any
 
 from flask import Blueprint, Response, current_app, jsonify, request
 
-from edge.errors import BadParameterError, EdgeError
+from edge.errors import BadParameterError, EdgeError, ImageTooLargeError
 from edge.service import EdgeService, Outcome
 from edge.visualize import encode_png, render
 from edge.web.errors import request_id
@@ -58,6 +58,10 @@ def _run(endpoint: str) -> Outcome:
         body = request.get_data(cache=False)
         if not body:
             raise BadParameterError("the request body is empty; send the image bytes")
+        if len(body) > svc.cfg.max_image_bytes:  # a chunked body, cut one byte past the bound
+            raise ImageTooLargeError(
+                f"upload of over {svc.cfg.max_image_bytes} bytes exceeds max_image_bytes"
+            )
         source = lambda: body  # noqa: E731
     else:
         source = svc.camera_bytes()

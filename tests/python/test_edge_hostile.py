@@ -332,6 +332,20 @@ def test_lying_content_length_over_the_limit_is_413_before_the_body(edge: str) -
     assert b"application/json" in head
 
 
+def test_chunked_upload_past_the_limit_is_413(edge: str, scene_jpeg: bytes) -> None:
+    """No Content-Length to refuse from: the body is cut at max_image_bytes as it streams."""
+
+    def body() -> Iterator[bytes]:
+        yield scene_jpeg
+        for _ in range(500):  # 32 MB more, past the default 25 MB bound
+            yield b"\x00" * (64 << 10)
+
+    response = requests.post(
+        f"{edge}/v1/delivery", data=body(), headers={"Content-Type": "image/jpeg"}, timeout=30
+    )
+    check_http(response, 413, "image_too_large")
+
+
 # ---------------------------------------------------------------- the legacy cameraHostname
 
 
