@@ -155,7 +155,10 @@ def decode_image(data: bytes, cfg: EdgeConfig) -> np.ndarray:
         )
     if not _complete(kind, data):
         raise ImageDecodeError(f"{kind} of {len(data)} bytes is truncated (no end marker)")
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    try:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    except cv2.error as exc:  # OpenCV's own checks: an error of the image, not of the server
+        raise ImageDecodeError(f"{kind} of {len(data)} bytes: {str(exc).strip()[-120:]}") from exc
     if image is None:
         raise ImageDecodeError(f"{kind} of {len(data)} bytes ({w}x{h} px) is not decodable")
     if image.shape[:2] not in ((h, w), (w, h)):  # (w, h): turned by its EXIF orientation

@@ -9,11 +9,14 @@ import cv2
 import numpy as np
 import pytest
 from edge_fixtures import camera_server, raw_server
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from edge.acquire import (
     capture_url,
     decode_image,
     fetch_image,
+    image_header,
     image_size,
     legacy_camera_url,
 )
@@ -97,9 +100,9 @@ def test_dripping_camera_hits_the_total_deadline() -> None:
 
 def test_oversized_camera_image_is_a_502_of_its_own() -> None:
     """413 is the client's fault (an upload); a camera sending too much is a camera error."""
-    with camera_server([b"\xff" * 5000]) as url:
-        with pytest.raises(CameraImageTooLargeError, match="declares 5000 bytes, over 1000") as e:
-            fetch_image(capture_url(url), CFG.replace(max_image_bytes=1000))
+    too_large = pytest.raises(CameraImageTooLargeError, match="declares 5000 bytes, over 1000")
+    with camera_server([b"\xff" * 5000]) as url, too_large as e:
+        fetch_image(capture_url(url), CFG.replace(max_image_bytes=1000))
     assert (e.value.status, e.value.code) == (502, "camera_image_too_large")
 
 
@@ -132,3 +135,44 @@ def test_legacy_hostname_must_be_on_the_allow_list() -> None:
     assert legacy_camera_url("cam1:8000", cfg) == "http://cam1:8000"
     with pytest.raises(CameraNotAllowedError, match="evil.example"):
         legacy_camera_url("evil.example", cfg)
+
+
+def _small(ext: str) -> bytes:
+    img = np.random.default_rng(1).integers(0, 255, (24, 32, 3), dtype=np.uint8)
+    ok, buf = cv2.imencode(ext, img)
+    assert ok
+    return buf.tobytes()
+
+
+@settings(max_examples=300, derandomize=True, database=None, deadline=None)
+@given(
+    base=st.sampled_from([_small(".jpg"), _small(".png")]),
+    cut=st.integers(0, 4000),
+    flips=st.lists(st.tuples(st.integers(0, 4000), st.integers(0, 255)), max_size=6),
+)
+def test_decode_of_mangled_images_only_raises_typed_errors(
+    base: bytes, cut: int, flips: list[tuple[int, int]]
+) -> None:
+    """Truncated and byte-flipped JPEG/PNG: an image of the header's size or a 413/422 error,
+    never another exception (OpenCV's included) and never more pixels than the bound."""
+    data = bytearray(base[: max(cut, 1)] if cut < len(base) else base)
+    for at, value in flips:
+        if at < len(data):
+            data[at] = value
+    cfg = CFG.replace(max_image_pixels=2_000)
+    try:
+        image = decode_image(bytes(data), cfg)
+    except (ImageDecodeError, ImageTooLargeError):
+        return
+    assert image.shape[0] * image.shape[1] <= 2_000
+
+
+@settings(max_examples=200, derandomize=True, database=None, deadline=None)
+@given(st.binary(max_size=64))
+def test_image_header_of_any_bytes_is_a_size_or_a_decode_error(data: bytes) -> None:
+    try:
+        kind, w, h = image_header(b"\xff\xd8" + data)
+    except ImageDecodeError as exc:
+        assert "JPEG" in str(exc)
+        return
+    assert kind == "JPEG" and w > 0 and h > 0
