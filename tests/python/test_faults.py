@@ -22,7 +22,7 @@ ALL_FAULTS = {
     "camera_frames_stop", "camera_frames_stop_in_turn", "camera_read_hangs",
     "camera_dropout_brief",
     "tape_gap_short", "tape_gap_long", "wheel_slip", "wheel_slip_moderate",
-    "lighting_dim", "lighting_glare", "lighting_sudden_change",
+    "lighting_dim", "lighting_glare", "lighting_hard_spots", "lighting_sudden_change",
 }  # fmt: skip
 
 
@@ -51,6 +51,7 @@ def test_edge_down_then_back_the_robot_waits_at_the_source_then_delivers(cell: E
     assert outcome.outcome == "recovered", outcome
     assert_all_checks(
         outcome, "outage_seen_resets", "outage_seen_503s", "answered_while_at_source_holding",
+        "waited_at_the_source",
         "placed_once_in_its_area", "wheels_commanded_off", "robot_still",
     )  # fmt: skip
     (placed,) = cell.world.objects
@@ -159,6 +160,7 @@ def test_tape_gap_long_search_then_safe_stop_holding_the_object() -> None:
         "wheel_slip_moderate",
         "lighting_dim",
         "lighting_glare",
+        "lighting_hard_spots",
         "lighting_sudden_change",
     ],
 )

@@ -224,7 +224,10 @@ def edge_down_then_back(
             "outage_seen_503s": counts["unavailable"] > 0,
             "answered_while_at_source_holding": answered == [True],
         }
-        note = f"proxy saw {counts}"
+        times = {t.target: t.t_s for t in reversed(rig.runner.log.transitions)}  # first each
+        waited_s = times.get(MissionState.FOLLOW, math.inf) - times[MissionState.REQUEST]
+        checks["waited_at_the_source"] = 1.0 < waited_s < math.inf
+        note = f"waited {waited_s:.1f} s at the source; proxy saw {counts}"
         return verdict("edge_down_then_back", rig, result, checks, note)
     finally:
         if close:
@@ -474,11 +477,14 @@ def lighting_sudden_change(after_s: float = 2.5) -> FaultOutcome:
     return verdict("lighting_sudden_change", rig, result, {"light_changed": bool(changed)})
 
 
-DIM_LIGHT = Lighting(exposure=0.3, noise_sigma=4.0)
+DIM_LIGHT = Lighting(exposure=0.15, noise_sigma=4.0)  # 15 % of the normal light
 GLARE_LIGHT = Lighting(
     exposure=1.5, spots=((-150.0, -400.0, 250.0, 1.5), (140.0, -250.0, 200.0, 1.4))
 )
 GLARE_EFFECTS = OnboardEffects(glare=1.0, exposure=1.2)
+SPOTS_LIGHT = Lighting(  # hard shadows and a hot spot on the way out, at the junction
+    spots=((-300.0, -400.0, 120.0, 0.3), (-100.0, -400.0, 120.0, 1.9), (140.0, -300.0, 120.0, 0.3))
+)
 SUDDEN_LIGHT = Lighting(
     exposure=0.4,
     gradient_per_m=(0.3, 0.0),
@@ -501,6 +507,9 @@ FAULTS: dict[str, Callable[..., FaultOutcome]] = {
         "wheel_slip_moderate": lambda cell=None: wheel_slip(0.15, "wheel_slip_moderate"),
         "lighting_dim": lambda cell=None: lighting("lighting_dim", DIM_LIGHT),
         "lighting_glare": lambda cell=None: lighting("lighting_glare", GLARE_LIGHT, GLARE_EFFECTS),
+        "lighting_hard_spots": lambda cell=None: lighting(
+            "lighting_hard_spots", SPOTS_LIGHT, GLARE_EFFECTS
+        ),
         "lighting_sudden_change": lambda cell=None: lighting_sudden_change(),
     }.items()
 }
