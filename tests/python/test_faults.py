@@ -5,12 +5,13 @@ judge itself, and the outage proxy in front of the real edge server."""
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import pytest
 import requests
 
+from agv.edge_client import Delivery
 from agv.sim import fault_matrix
 from agv.sim.fault_judge import FaultOutcome, JobTruth, judge
 from agv.sim.fault_matrix import FAULTS, EdgeCell
@@ -261,3 +262,67 @@ def test_run_all_runs_the_named_faults_in_order_and_reports_progress() -> None:
     ]
     with pytest.raises(KeyError, match="unknown faults \\['no_such_fault'\\]"):
         fault_matrix.run_all(names=["no_such_fault"])
+
+
+# --- the mission's wait for the edge server, scripted (no server, no real sleeping) ---------
+class ScriptedEdge:
+    """Fails with the given errors in turn, then answers with the true drop point."""
+
+    def __init__(self, world: SimWorld, errors: list[Exception]) -> None:
+        self.truth = fault_matrix.TruthEdge(world)
+        self.errors = errors
+        self.asked_at_s: list[float] = []
+        self.world = world
+
+    def delivery(self, exclude: Iterable[int] = (), destination: int | None = None) -> Delivery:
+        self.asked_at_s.append(self.world.time_s)
+        if self.errors:
+            raise self.errors.pop(0)
+        return self.truth.delivery()
+
+
+def scripted_rig(
+    errors: list[Exception], total_s: float = 3.0
+) -> tuple[fault_matrix.Rig, ScriptedEdge, list[float]]:
+    from agv.config import AgvConfig, apply_overrides
+
+    world = SimWorld(None, seed=fault_matrix.WORLD_SEED)
+    config = apply_overrides(
+        AgvConfig(), [f"edge_wait.total_s={total_s}", "edge_wait.retry_period_s=0.5"]
+    )
+    rig = fault_matrix.make_rig(world, config)
+    edge = ScriptedEdge(world, errors)
+    rig.runner.edge = edge
+    slept: list[float] = []
+    rig.runner.wall_sleep_s = slept.append
+    return rig, edge, slept
+
+
+def test_the_wait_asks_again_every_retry_period_standing_still_until_the_server_answers() -> None:
+    from agv.edge_client import EdgeError
+
+    errors: list[Exception] = [EdgeError("unreachable"), EdgeError("busy", status=503)]
+    rig, edge, slept = scripted_rig(errors)
+    at_start = rig.world.pose
+    answered: list[object] = []
+    rig.runner.delivery_listeners.append(lambda _d: answered.append(rig.world.pose))
+    result = rig.run_job()
+    assert result.delivered, result.reason
+    assert slept == [0.5, 0.5]  # in the sim the wait also passes on the wall clock
+    # each ask takes the simulated edge latency (0.3 s), then 0.5 s standing still
+    assert np.diff(edge.asked_at_s) == pytest.approx([0.8, 0.8])
+    assert answered == [at_start]  # not a millimetre moved while waiting
+
+
+def test_the_wait_gives_up_after_total_s_and_a_4xx_is_not_waited_for() -> None:
+    from agv.edge_client import EdgeError
+
+    rig, edge, slept = scripted_rig([EdgeError("down", status=502)] * 20, total_s=2.0)
+    result = rig.run_job()
+    assert not result.delivered and len(edge.asked_at_s) == 3 and slept == [0.5, 0.5]
+    assert result.reason.startswith("edge server unavailable for 1.9 s (3 requests")
+    assert rig.arm.holding and rig.world.objects == []
+    rig, edge, slept = scripted_rig([EdgeError("no drop area", status=422, code="no_drop_area")])
+    result = rig.run_job()
+    assert not result.delivered and len(edge.asked_at_s) == 1 and slept == []
+    assert result.reason == "no drop area"
