@@ -61,7 +61,9 @@ class OutageProxy:
         listener.listen(16)
         self._listener = listener
         self._started_s = self._wall_s()
-        thread = threading.Thread(target=self._accept, name="outage-proxy", daemon=True)
+        thread = threading.Thread(
+            target=self._accept, args=(listener,), name="outage-proxy", daemon=True
+        )
         thread.start()
         self._threads.append(thread)
         return f"http://127.0.0.1:{listener.getsockname()[1]}"
@@ -97,17 +99,18 @@ class OutageProxy:
     def __exit__(self, *_: object) -> None:
         self.close()
 
-    def _accept(self) -> None:
-        while self._listener is not None:
+    def _accept(self, listener: socket.socket) -> None:
+        while True:
             try:
-                client, _ = self._listener.accept()
+                client, _ = listener.accept()
             except OSError:  # closed
                 return
             phase = self.phase()
             with self._lock:
                 self.counts[phase] += 1
             if phase == "reset":
-                _reset(client)
+                with contextlib.suppress(OSError):
+                    _reset(client)
             elif phase == "unavailable":
                 _answer_503(client)
             else:
@@ -117,7 +120,8 @@ class OutageProxy:
         try:
             upstream = socket.create_connection(self._upstream, timeout=5.0)
         except OSError:
-            _reset(client)
+            with contextlib.suppress(OSError):
+                _reset(client)
             return
         upstream.settimeout(None)  # a kept-alive connection may idle between requests
         back = threading.Thread(target=_pump, args=(upstream, client), daemon=True)
