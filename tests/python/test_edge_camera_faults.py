@@ -153,6 +153,18 @@ def test_camera_answer_with_a_content_encoding_is_refused() -> None:
     assert "'gzip'" in assert_json_error(response, 502, "camera_not_an_image")
 
 
+def test_faulty_camera_health_is_ok_in_every_mode(camera: FaultyCamera) -> None:
+    """The fault is in the image, not in the liveness check (what a real broken camera does)."""
+    try:
+        for mode in FaultyCamera.MODES:
+            camera.mode = mode
+            health = requests.get(f"{camera.url}/healthz", timeout=2)
+            assert (health.status_code, health.text) == (200, "ok")
+    finally:
+        camera.mode = "good"
+    assert requests.get(f"{camera.url}/nope", timeout=2).status_code == 404
+
+
 def test_faulty_camera_refuses_an_unknown_mode(camera: FaultyCamera) -> None:
     with pytest.raises(ValueError, match="'sleepy'"):
         camera.mode = "sleepy"
