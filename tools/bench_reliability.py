@@ -15,7 +15,7 @@ outcome (recovered / safe stop / failed).
 Prints tables; with --json the last line is one JSON object with `requests`, `errors`,
 `latency_ms_p99`, `faults_total`, `faults_safe` and the rest.
 Usage: python tools/bench_reliability.py [--clients 8] [--duration-s 60] [--interval 4]
-       [--saturate-s 30] [--no-faults] [--no-load] [--json]
+       [--saturate-s 30] [--no-faults] [--no-load] [--faults A,B] [--json]
 """
 
 from __future__ import annotations
@@ -73,11 +73,35 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--single", type=int, default=20, help="requests for the single median")
     p.add_argument("--no-load", action="store_true", help="skip the load test")
     p.add_argument("--no-faults", action="store_true", help="skip the fault matrix")
+    p.add_argument(
+        "--faults", default="", metavar="A,B", help="only these faults (default: all of them)"
+    )
     p.add_argument("--json", action="store_true", help="print the totals as JSON last")
     args = p.parse_args(argv)
+    try:
+        args.camera_modes, args.robot_faults = choose_faults(args.faults)
+    except KeyError as exc:
+        p.error(str(exc.args[0]))
     if args.clients < 1 or args.duration_s <= 0 or args.interval < 0 or args.workers < 1:
         p.error("--clients and --workers must be >= 1, --duration-s > 0, --interval >= 0")
     return args
+
+
+def choose_faults(names: str) -> tuple[list[str], list[str]]:
+    """Split --faults into camera modes and robot fault names; KeyError naming unknown ones."""
+    from agv.sim.fault_matrix import FAULTS
+
+    camera_names = {f"edge_camera_{mode}": mode for mode in CAMERA_FAULTS}
+    if not names:
+        return list(CAMERA_FAULTS), list(FAULTS)
+    chosen = [n.strip() for n in names.split(",") if n.strip()]
+    unknown = [n for n in chosen if n not in camera_names and n not in FAULTS]
+    if unknown:
+        known = ", ".join([*camera_names, *FAULTS])
+        raise KeyError(f"unknown faults {unknown}; known: {known}")
+    return [camera_names[n] for n in chosen if n in camera_names], [
+        n for n in chosen if n in FAULTS
+    ]
 
 
 def say(message: str) -> None:
@@ -204,7 +228,7 @@ def print_load(load: dict[str, Any]) -> None:
     )
 
 
-def camera_faults() -> list[dict[str, Any]]:
+def camera_faults(modes: list[str]) -> list[dict[str, Any]]:
     """Each camera fault against the production edge server: its 502/504 within the total
     timeout, then a good request must succeed ("recovered"); anything else is "failed"."""
     jpeg = render_remote_scene(600, destinations_with_area=[3]).jpeg
@@ -213,14 +237,16 @@ def camera_faults() -> list[dict[str, Any]]:
         "EDGE_CAMERA_READ_TIMEOUT_S": str(CAMERA_TIMEOUTS_S["read"]),
         "EDGE_CAMERA_TOTAL_TIMEOUT_S": str(CAMERA_TIMEOUTS_S["total"]),
     }
-    rows = []
+    rows: list[dict[str, Any]] = []
+    if not modes:
+        return rows
     with faulty_camera(jpeg, drip_interval_s=1.0, huge_bytes=64 << 20) as camera:
         port = free_port()
         env["EDGE_CAMERA_URL"] = camera.url
         with served(gunicorn_command(port, 1), port, env) as edge:
-            for mode, expected in CAMERA_FAULTS.items():
+            for mode in modes:
                 say(f"camera fault: {mode} ...")
-                rows.append(camera_fault_row(camera, edge.url, mode, expected))
+                rows.append(camera_fault_row(camera, edge.url, mode, CAMERA_FAULTS[mode]))
     return rows
 
 
@@ -251,7 +277,7 @@ def judge_camera_fault(
     status, code = got
     right = (status, code) == expected
     return {
-        "name": f"camera_{mode}",
+        "name": f"edge_camera_{mode}",
         "outcome": "recovered" if right and in_time and good_after else "failed",
         "detail": f"HTTP {status} {code} in {elapsed_s:.2f} s; next request "
         + ("200" if good_after else "failed"),
@@ -259,11 +285,13 @@ def judge_camera_fault(
     }
 
 
-def robot_faults() -> list[dict[str, Any]]:
-    """Every robot-side fault scenario of agv.sim.fault_matrix, in the simulation."""
+def robot_faults(names: list[str]) -> list[dict[str, Any]]:
+    """The named robot-side fault scenarios of agv.sim.fault_matrix, in the simulation."""
     from agv.sim.fault_matrix import run_all
 
-    outcomes = run_all(progress=lambda name: say(f"robot fault: {name} ..."))
+    if not names:
+        return []
+    outcomes = run_all(progress=lambda name: say(f"robot fault: {name} ..."), names=names)
     return [
         {
             "name": o.name,
@@ -302,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
             load=load,
         )
     if not args.no_faults:
-        rows = camera_faults() + robot_faults()
+        rows = camera_faults(args.camera_modes) + robot_faults(args.robot_faults)
         print_faults(rows)
         totals.update(
             faults_total=len(rows),
