@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from flask import Flask, Response
+from flask import Flask, Response, request
 from werkzeug.serving import make_server
 
 from agv import _core
@@ -149,12 +149,17 @@ def test_map_geometry_is_the_cell_frame_of_the_default_map() -> None:
     assert x0 < -420.0 and y0 < -400.0 and x1 > 1120.0 and y1 > 280.0
 
 
-def serve_png(png: bytes) -> tuple[str, Any]:
-    """A stand-in edge server with one logged request's drawing (real HTTP on loopback)."""
+def serve_png(png: bytes, token: str = "") -> tuple[str, Any]:
+    """A stand-in edge server with one logged request's drawing (real HTTP on loopback);
+    with a token, only a request carrying it gets the drawing."""
     app = Flask("edge-stand-in")
-    app.add_url_rule(
-        "/v1/requests/r-1/visualization", "viz", lambda: Response(png, mimetype="image/png")
-    )
+
+    def drawing() -> Response:
+        if token and request.headers.get("Authorization") != f"Bearer {token}":
+            return Response("{}", status=401, mimetype="application/json")
+        return Response(png, mimetype="image/png")
+
+    app.add_url_rule("/v1/requests/r-1/visualization", "viz", drawing)
     server = make_server("127.0.0.1", 0, app, threaded=True)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     return f"http://127.0.0.1:{server.server_port}", server
@@ -283,6 +288,20 @@ def test_stop_before_start_runs_no_job_and_exits_1(
     out = "\n".join(said)
     assert code == 1, out
     assert "delivered 0/0" in out and "(press Start on the page)" in out
+
+
+@pytest.mark.parametrize(("token", "drawn"), [("s3cret", True), ("", False)])
+def test_publisher_sends_the_edge_token_for_the_drawing(token: str, drawn: bool) -> None:
+    url, server = serve_png(b"\x89PNG-drawing", token="s3cret")
+    try:
+        telemetry, runner = Telemetry(), publisher_runner()
+        publisher = LivePublisher(telemetry, runner, url, None, api_token=token)
+        publisher.attach()
+        runner.delivery_listeners[0](Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
+        publisher.close()
+        assert telemetry.remote_image() == ((1, b"\x89PNG-drawing") if drawn else (0, None))
+    finally:
+        server.shutdown()
 
 
 def test_publisher_refuses_a_drawing_past_its_size_bound(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -51,6 +51,7 @@ class LiveDashboard:
     ) -> None:
         self.options = options
         self.edge_url = edge_url
+        self.edge_api_token = config.edge.api_token
         self.seed = config.run.seed
         self.telemetry = Telemetry()
         self.controls = Controls(tuning_from(config), wait_for_start=not options.start_at_once)
@@ -70,7 +71,9 @@ class LiveDashboard:
     def attach(self, runner: MissionRunner, session: SimSession | None) -> bool:
         """Wire the loop to the page, then wait for Start; False if Stop came first."""
         true_pose = (lambda: session.world.pose) if session is not None else None
-        self.publisher = LivePublisher(self.telemetry, runner, self.edge_url, true_pose)
+        self.publisher = LivePublisher(
+            self.telemetry, runner, self.edge_url, true_pose, api_token=self.edge_api_token
+        )
         self.publisher.attach()
         pace = Pace(self.options.speed)
         clock = runner.robot.clock

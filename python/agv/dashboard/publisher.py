@@ -18,7 +18,7 @@ import cv2
 import requests
 
 from agv.dashboard.telemetry import ControlSample, Telemetry
-from agv.edge_client import Delivery, EdgeError, read_bounded
+from agv.edge_client import Delivery, EdgeError, auth_headers, read_bounded
 from agv.mission.job import MissionRunner, TickRecord
 from agv.mission.states import MissionState, Transition
 
@@ -43,8 +43,10 @@ class LivePublisher:
         edge_url: str,
         true_pose: Callable[[], Any] | None = None,  # () -> the sim's pose (x_mm, ...)
         wall_s: Callable[[], float] = time.monotonic,
+        api_token: str = "",
     ) -> None:
         self.telemetry = telemetry
+        self._headers = auth_headers(api_token)  # the edge server's drawing needs the token too
         self.runner = runner
         self.edge_url = edge_url.rstrip("/")
         self.true_pose = true_pose
@@ -145,7 +147,9 @@ class LivePublisher:
         ]
         for url in urls:
             try:
-                with requests.get(url, timeout=REMOTE_TIMEOUT_S, stream=True) as answer:
+                with requests.get(
+                    url, headers=self._headers, timeout=REMOTE_TIMEOUT_S, stream=True
+                ) as answer:
                     png = read_bounded(url, answer, MAX_REMOTE_PNG_BYTES)
             except (requests.RequestException, EdgeError):
                 continue  # a drawing is for people only: try the next URL, the run goes on
