@@ -25,3 +25,10 @@ limit_request_field_size = 8190
 os.environ.setdefault("EDGE_TORCH_THREADS", "1")
 
 install_json_errors()
+
+MODEL_LOADED_LOG = "edge worker %s: app created, marker model loaded"
+
+
+def post_worker_init(worker: object) -> None:
+    """One line per worker once its app (and so its model) is loaded: a load test counts them."""
+    worker.log.info(MODEL_LOADED_LOG, worker.pid)  # type: ignore[attr-defined]

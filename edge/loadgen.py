@@ -15,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections import Counter
@@ -43,6 +44,11 @@ class Served:
 
     url: str
     process: subprocess.Popen[bytes]
+    log_path: Path
+
+    def log_text(self) -> str:
+        """What the server has written to stdout and stderr so far."""
+        return self.log_path.read_text(errors="replace")
 
     def workers(self) -> list[psutil.Process]:
         """The processes serving requests: gunicorn's workers, or the process itself."""
@@ -64,28 +70,28 @@ def served(
 ) -> Iterator[Served]:
     """Run `command` (listening on 127.0.0.1:port) until the block ends; waits for /healthz
     and for `workers` serving processes. RuntimeError with its output if it does not start."""
-    log = open(os.devnull, "wb")  # noqa: SIM115  # closed below, after the process
-    process = subprocess.Popen(
-        list(command),
-        cwd=REPO_ROOT,
-        env={**os.environ, **(env or {})},
-        stdout=log,
-        stderr=subprocess.PIPE,
-    )
-    server = Served(f"http://127.0.0.1:{port}", process)
-    try:
-        _wait_until_up(server, workers, start_timeout_s)
-        yield server
-    finally:
-        process.send_signal(signal.SIGTERM)
+    # the output goes to a file, not a pipe: a pipe nobody reads blocks a chatty server
+    with tempfile.TemporaryDirectory(prefix="served_") as tmp:
+        log_path = Path(tmp) / "server.log"
+        with open(log_path, "wb") as log:
+            process = subprocess.Popen(
+                list(command),
+                cwd=REPO_ROOT,
+                env={**os.environ, **(env or {})},
+                stdout=log,
+                stderr=subprocess.STDOUT,
+            )
+        server = Served(f"http://127.0.0.1:{port}", process, log_path)
         try:
-            process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        if process.stderr:
-            process.stderr.close()
-        log.close()
+            _wait_until_up(server, workers, start_timeout_s)
+            yield server
+        finally:
+            process.send_signal(signal.SIGTERM)
+            try:
+                process.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
 
 
 def _wait_until_up(server: Served, workers: int, timeout_s: float) -> None:
@@ -93,9 +99,8 @@ def _wait_until_up(server: Served, workers: int, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if server.process.poll() is not None:
-            stderr = server.process.stderr
-            err = stderr.read().decode(errors="replace") if stderr else ""
-            raise RuntimeError(f"server exited with {server.process.returncode}: {err[-2000:]}")
+            output = server.log_text()[-2000:]
+            raise RuntimeError(f"server exited with {server.process.returncode}: {output}")
         try:
             up = requests.get(server.url + "/healthz", timeout=1.0).status_code == 200
         except requests.RequestException:
@@ -135,6 +140,12 @@ def camera_command(port: int, image_path: Path) -> list[str]:
         "--port",
         str(port),
     ]
+
+
+def token_headers() -> dict[str, str]:
+    """The edge server's token header, when $EDGE_API_TOKEN sets one (as the server reads it)."""
+    token = os.environ.get("EDGE_API_TOKEN", "")
+    return {"Authorization": f"Bearer {token}"} if token else {}
 
 
 @dataclass(frozen=True)
@@ -178,7 +189,7 @@ class LoadReport:
 def one_request(session: requests.Session, url: str, timeout_s: float) -> tuple[int, str]:
     """GET url once: (status, "" if a good delivery answer else the error code)."""
     try:
-        answer = session.get(url, timeout=timeout_s)
+        answer = session.get(url, timeout=timeout_s, headers=token_headers())
     except requests.RequestException as exc:
         return 0, exc.__class__.__name__
     try:

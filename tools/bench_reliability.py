@@ -192,11 +192,17 @@ def measure(edge: Served, args: argparse.Namespace) -> dict[str, Any]:
         "memory_mb_end": round(sum(rss_end.values()), 1),
         "memory_mb_peak": round(memory.peak_mb, 1),
         "workers_restarted": sorted(rss_end) != pids,
+        "model_loads": model_loads(edge),
     }
     if args.saturate_s > 0:
         say(f"saturation run: {args.clients} clients back to back for {args.saturate_s:.0f} s ...")
         out["saturation"] = summarise(run_load(url, args.clients, args.saturate_s))
     return out
+
+
+def model_loads(edge: Served) -> int:
+    """How often a worker loaded the model (one log line each, edge/gunicorn_conf.py)."""
+    return edge.log_text().count("marker model loaded")
 
 
 def print_load(load: dict[str, Any]) -> None:
@@ -224,7 +230,8 @@ def print_load(load: dict[str, Any]) -> None:
     print(
         f"worker memory (RSS, all workers): start {load['memory_mb_start']} MB, end "
         f"{load['memory_mb_end']} MB, peak {load['memory_mb_peak']} MB; workers restarted: "
-        f"{load['workers_restarted']}"
+        f"{load['workers_restarted']}; model loads: {load['model_loads']} "
+        f"for {load['workers']} workers"
     )
 
 

@@ -70,6 +70,7 @@ def test_eight_clients_get_only_good_answers_and_workers_stay_flat(edge_server: 
     assert sorted(edge_server.worker_rss_mb()) == pids_before  # no worker died or restarted
     assert len(pids_before) == WORKERS
     assert rss_after < 1.3 * rss_before, (rss_before, rss_after)
+    assert edge_server.log_text().count("marker model loaded") == WORKERS  # once per worker
 
 
 def test_a_request_line_over_gunicorns_limit_is_a_json_414(edge_server: Served) -> None:
