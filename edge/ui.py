@@ -3,15 +3,19 @@ upload, a "request now" button, its health and a configuration summary (plain HT
 
 from __future__ import annotations
 
+import hmac
 from pathlib import Path
 from typing import Any
 
-from flask import Blueprint, Response, redirect, render_template, url_for
+from flask import Blueprint, Response, make_response, redirect, render_template, request, url_for
 
 from edge.acquire import redacted
 from edge.model import WEIGHTS_PATH
 from edge.service import EdgeService
 from edge.web.delivery import service
+from edge.web.guard import UI_COOKIE, ui_cookie_value
+
+MAX_LOGIN_BYTES = 4096  # a form with one token field
 
 bp = Blueprint(
     "ui",
@@ -51,3 +55,27 @@ def page() -> str:
     return render_template(
         "ui.html", config=config_summary(svc), destinations=range(1, svc.cfg.destinations + 1)
     )
+
+
+@bp.route("/ui/login", methods=["GET", "POST"])
+def login() -> Response:
+    """Sign in to the page with the API token (when one is set); a cookie keeps the session."""
+    token = service().cfg.api_token
+    if not token:
+        return redirect(url_for("ui.page"))  # type: ignore[return-value]
+    if request.method == "GET":
+        return make_response(render_template("login.html", wrong=False))
+    if (request.content_length or 0) > MAX_LOGIN_BYTES:
+        return make_response(render_template("login.html", wrong=True), 413)
+    presented = request.form.get("token", "").encode("utf-8", "replace")
+    if not hmac.compare_digest(presented, token.encode("utf-8")):
+        return make_response(render_template("login.html", wrong=True), 401)
+    answer = redirect(url_for("ui.page"))
+    answer.set_cookie(
+        UI_COOKIE,
+        ui_cookie_value(token),
+        httponly=True,
+        samesite="Strict",
+        secure=request.is_secure,
+    )
+    return answer  # type: ignore[return-value]

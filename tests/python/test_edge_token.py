@@ -21,6 +21,7 @@ from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from edge import create_app
 from edge.config import EdgeConfig
 from edge.config import load_config as load_edge_config
+from edge.web.guard import UI_COOKIE, ui_cookie_value
 
 TOKEN = "s3cret-Edge-Token-7d41"
 WRONG = "s3cret-Edge-Token-7d40"  # one character off
@@ -65,7 +66,6 @@ PROTECTED = [
     "/v1/requests",
     "/v1/requests/abc/visualization",
     "/AI_Service/compute_deliveryInformation?storageId=2",
-    "/ui/",
     "/no/such/route",  # an unknown route is a 401 too: without the token nothing is revealed
 ]
 BAD_CREDENTIALS = [
@@ -172,3 +172,42 @@ def test_agv_config_takes_the_token_from_env_file_or_override(
     path.write_text("edge:\n  api_token: from-the-file\n")
     assert load_config(path).edge.api_token == "from-the-file"
     assert apply_overrides(AgvConfig(), ["edge.api_token=abc"]).edge.api_token == "abc"
+
+
+def test_the_page_sends_a_browser_without_the_cookie_to_sign_in(edge: str) -> None:
+    for path in ("/", "/ui/"):
+        answer = requests.get(f"{edge}{path}", allow_redirects=False, timeout=10)
+        assert answer.status_code == 302 and answer.headers["Location"].endswith("/ui/login")
+    form = get(edge, "/ui/login")
+    assert form.status_code == 200 and 'name="token"' in form.text and TOKEN not in form.text
+
+
+def test_signing_in_sets_a_cookie_that_is_not_the_token_and_opens_page_and_api(edge: str) -> None:
+    with requests.Session() as browser:
+        answer = browser.post(
+            f"{edge}/ui/login", data={"token": TOKEN}, allow_redirects=False, timeout=10
+        )
+        assert answer.status_code == 302 and answer.headers["Location"].endswith("/ui/")
+        set_cookie = answer.headers["Set-Cookie"]
+        assert "HttpOnly" in set_cookie and "SameSite=Strict" in set_cookie
+        assert TOKEN not in set_cookie
+        assert browser.cookies[UI_COOKIE] == ui_cookie_value(TOKEN)
+        page = browser.get(f"{edge}/ui/", timeout=10)
+        assert page.status_code == 200 and "Last requests" in page.text
+        assert browser.get(f"{edge}/v1/requests", timeout=10).status_code == 200
+
+
+def test_a_wrong_sign_in_or_a_forged_cookie_opens_nothing(edge: str) -> None:
+    answer = requests.post(f"{edge}/ui/login", data={"token": WRONG}, timeout=10)
+    assert answer.status_code == 401 and "Wrong token" in answer.text
+    assert "Set-Cookie" not in answer.headers
+    for forged in (ui_cookie_value(WRONG), TOKEN, ""):
+        assert_401(requests.get(f"{edge}/v1/requests", cookies={UI_COOKIE: forged}, timeout=10))
+    too_big = requests.post(f"{edge}/ui/login", data={"token": "x" * 5000}, timeout=10)
+    assert too_big.status_code == 413 and "Set-Cookie" not in too_big.headers
+
+
+def test_without_a_token_the_sign_in_page_leads_straight_to_the_page() -> None:
+    app = create_app({"model": shared_model(), "camera_url": "http://127.0.0.1:9"})
+    answer = app.test_client().get("/ui/login")
+    assert answer.status_code == 302 and answer.headers["Location"].endswith("/ui/")
