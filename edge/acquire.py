@@ -32,6 +32,8 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PNG_IEND = b"IEND\xaeB`\x82"
 SOF_MARKERS = frozenset({*range(0xC0, 0xD0)} - {0xC4, 0xC8, 0xCC})  # not DHT, JPG, DAC
 STANDALONE_MARKERS = frozenset({0x01, *range(0xD0, 0xD8)})  # TEM, RST0..7: no length field
+SOS = b"\xff\xda"  # start of scan: never inside entropy-coded data (0xFF is stuffed there)
+MAX_JPEG_SCANS = 100  # progressive encoders write about 10; each scan is a pass over the image
 MAGIC_NAMES = (
     (b"BM", "BMP"),
     (b"GIF87a", "GIF"),
@@ -155,6 +157,11 @@ def decode_image(data: bytes, cfg: EdgeConfig) -> np.ndarray:
         )
     if not _complete(kind, data):
         raise ImageDecodeError(f"{kind} of {len(data)} bytes is truncated (no end marker)")
+    scans = data.count(SOS) if kind == "JPEG" else 0
+    if scans > MAX_JPEG_SCANS:  # a scan bomb: small file, the decoder's work grows per scan
+        raise ImageTooLargeError(
+            f"JPEG of {len(data)} bytes has {scans} scans, over {MAX_JPEG_SCANS} (not decoded)"
+        )
     try:
         image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     except cv2.error as exc:  # OpenCV's own checks: an error of the image, not of the server

@@ -274,6 +274,36 @@ def test_jpeg_claiming_60000_square_is_413_from_its_header(client: FlaskClient, 
     assert "60000x60000" in check(response, 413, "image_too_large")
 
 
+def progressive_jpeg(image: np.ndarray, extra_scans: int = 0) -> bytes:
+    """A progressive JPEG of the image; extra_scans copies of its smallest scan added before
+    the end (each makes the decoder pass over every block again)."""
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
+    assert ok
+    data = buf.tobytes()
+    starts = [i for i in range(len(data) - 1) if data[i : i + 2] == b"\xff\xda"]
+    ends = [*starts[1:], len(data) - 2]
+    scan = min((data[s:e] for s, e in zip(starts, ends, strict=True)), key=len)
+    return data[:-2] + scan * extra_scans + data[-2:]
+
+
+def test_jpeg_scan_bomb_is_413_undecoded(client: FlaskClient, scene_jpeg: bytes) -> None:
+    """A small progressive JPEG with thousands of scans: each scan is a pass of the decoder
+    over the whole image (10000 scans of a 2000 x 2000 image took 24 s of CPU in a 164 kB file;
+    under gunicorn its worker is killed at the timeout). Before: decoded (here a 422 for the
+    gray image's missing markers, after seconds of work)."""
+    bomb = progressive_jpeg(np.full((480, 640, 3), 128, np.uint8), extra_scans=500)
+    assert len(bomb) < 60_000
+    response = client.post("/v1/delivery", data=bomb, content_type="image/jpeg")
+    message = check(response, 413, "image_too_large")
+    assert "scans" in message and "not decoded" in message
+    # an ordinary progressive JPEG (about 10 scans) is still read
+    image = cv2.imdecode(np.frombuffer(scene_jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert image is not None
+    response = client.post("/v1/delivery", data=progressive_jpeg(image), content_type="image/jpeg")
+    assert response.status_code == 200, response.get_data(as_text=True)
+    assert response.get_json()["destination"] == 2
+
+
 @pytest.mark.parametrize(
     ("data", "said"),
     [
