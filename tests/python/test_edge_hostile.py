@@ -488,6 +488,21 @@ def test_legacy_allowed_hostname_is_fetched(client: FlaskClient, camera: FaultyC
     assert camera.hits["good"] == before + 1
 
 
+def test_legacy_refusal_does_not_show_the_allow_lists_credentials(camera: FaultyCamera) -> None:
+    """The refusal names the allow-list; an entry with camera credentials is shown without
+    them (before: "user:pw@host" was sent to any client that asked for another host)."""
+    app = create_app(
+        {
+            "model": shared_model(),
+            "camera_url": camera.url,
+            "camera_allow_list": [camera_host(camera), "cam:pw-9f2e@10.9.9.9:8000"],
+        }
+    )
+    message = check(legacy(app.test_client(), "evil:80"), 400, "camera_not_allowed")
+    assert "pw-9f2e" not in message and "cam:" not in message, message
+    assert "***@10.9.9.9:8000" in message and camera_host(camera) in message
+
+
 # ---------------------------------------------------------------- and afterwards
 
 
