@@ -10,13 +10,17 @@ followed (a camera answering 3xx cannot send the edge server elsewhere).
 from __future__ import annotations
 
 import base64
+import contextlib
 import http.client
 import io
+import ipaddress
 import socket
+import ssl
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 from urllib.parse import unquote, urlsplit
 
 CHUNK_BYTES = 1 << 14
@@ -123,12 +127,11 @@ def _connection(
     """An open connection to url's host, its real socket, the request target and the extra
     headers."""
     parts = urlsplit(url)
-    cls = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
-    timeout_s = min(connect_timeout_s, max(clock.deadline_s - time.monotonic(), 1e-3))
-    conn = cls(parts.hostname or "", parts.port, timeout=timeout_s)
-    conn.connect()
-    sock = conn.sock
-    assert sock is not None
+    tls = parts.scheme == "https"
+    cls = http.client.HTTPSConnection if tls else http.client.HTTPConnection
+    host = parts.hostname or ""
+    sock = _open_socket(host, parts.port or cls.default_port, tls, connect_timeout_s, clock)
+    conn = cls(host, parts.port)
     conn.sock = _DeadlineSocket(sock, clock)
     headers = {"Accept": "image/jpeg, image/png", "Accept-Encoding": "identity"}
     if parts.username is not None:
@@ -136,6 +139,63 @@ def _connection(
         headers["Authorization"] = "Basic " + base64.b64encode(user_pass.encode()).decode()
     target = (parts.path or "/") + (f"?{parts.query}" if parts.query else "")
     return conn, sock, target, headers
+
+
+def _connect_wait_s(connect_timeout_s: float, clock: _Clock) -> float:
+    """How long the name lookup or a connect may take: the connect timeout or the time left."""
+    left_s = clock.deadline_s - time.monotonic()
+    if left_s <= 0.0:
+        raise DeadlinePassedError("total deadline passed")
+    return min(connect_timeout_s, left_s)
+
+
+def _open_socket(
+    host: str, port: int, tls: bool, connect_timeout_s: float, clock: _Clock
+) -> socket.socket:
+    """A socket connected to host:port (TLS for https), the name lookup and each connect
+    bounded by _connect_wait_s (socket.create_connection leaves the lookup unbounded)."""
+    error: OSError = OSError(f"no address for {host!r}")
+    for family, kind, proto, _, address in _resolve(host, port, connect_timeout_s, clock):
+        sock = socket.socket(family, kind, proto)
+        try:
+            sock.settimeout(_connect_wait_s(connect_timeout_s, clock))
+            sock.connect(address)
+            if tls:
+                return ssl.create_default_context().wrap_socket(sock, server_hostname=host)
+            return sock
+        except OSError as exc:
+            sock.close()
+            error = exc
+    raise error
+
+
+def _resolve(
+    host: str, port: int, connect_timeout_s: float, clock: _Clock
+) -> list[tuple[Any, ...]]:
+    """getaddrinfo(host, port) within _connect_wait_s (in a thread: the resolver has no
+    timeout of its own and a dead DNS server blocks it for many seconds)."""
+    with contextlib.suppress(ValueError):
+        ipaddress.ip_address(host)  # a literal: nothing to look up
+        return socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_NUMERICHOST)
+    wait_s = _connect_wait_s(connect_timeout_s, clock)
+    found: list[Any] = []
+
+    def lookup() -> None:
+        try:
+            found.append(socket.getaddrinfo(host, port, type=socket.SOCK_STREAM))
+        except OSError as exc:
+            found.append(exc)
+
+    thread = threading.Thread(target=lookup, name="edge-name-lookup", daemon=True)
+    thread.start()
+    thread.join(wait_s)
+    if not found:
+        cut_by_deadline = wait_s < connect_timeout_s
+        kind = DeadlinePassedError if cut_by_deadline else TimeoutError
+        raise kind(f"name lookup of {host!r} took over {wait_s:.3g} s")
+    if isinstance(found[0], OSError):
+        raise found[0]
+    return list(found[0])
 
 
 def bounded_get(

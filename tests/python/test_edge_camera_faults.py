@@ -5,6 +5,7 @@ within the configured total timeout, and the next good request succeeds."""
 from __future__ import annotations
 
 import socket
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -169,3 +170,30 @@ def test_faulty_camera_refuses_an_unknown_mode(camera: FaultyCamera) -> None:
     with pytest.raises(ValueError, match="'sleepy'"):
         camera.mode = "sleepy"
     assert camera.mode in FaultyCamera.MODES
+
+
+def test_camera_name_lookup_that_hangs_is_cut_at_the_connect_timeout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A dead DNS server: the lookup of the camera's name never answers. It is bounded like
+    the connect (before: socket.create_connection's lookup had no timeout; 4 s here, and a
+    real resolver retries for tens of seconds)."""
+    release = threading.Event()
+    real = socket.getaddrinfo
+
+    def dead_dns(host: Any, *args: Any, **kwargs: Any) -> Any:
+        if host == "camera.invalid":
+            release.wait(4.0)
+        return real(host, *args, **kwargs)
+
+    monkeypatch.setattr(socket, "getaddrinfo", dead_dns)
+    client = edge_app("http://camera.invalid:8000").test_client()
+    try:
+        started = time.monotonic()
+        response = client.get("/v1/delivery")
+        elapsed_s = time.monotonic() - started
+    finally:
+        release.set()
+    assert response.status_code == 504, response.get_data(as_text=True)
+    assert response.get_json()["error"]["code"] == "camera_timeout"
+    assert elapsed_s < TOTAL_S + 1.0  # the lookup gets CONNECT_S (0.5 s); before: 4 s
