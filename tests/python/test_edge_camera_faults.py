@@ -28,8 +28,10 @@ def scene_jpeg() -> bytes:
 
 @pytest.fixture(scope="module")
 def camera(scene_jpeg: bytes) -> Iterator[FaultyCamera]:
-    # 1 byte every 0.4 s: each receive well inside the 0.6 s read timeout, the image never whole
-    with faulty_camera(scene_jpeg, drip_interval_s=0.4, huge_bytes=64 << 20) as cam:
+    # 1 byte every 0.25 s: each receive well inside the 0.6 s read timeout (2.4x, so that a
+    # late wake-up of the camera's thread on a loaded CI machine does not turn the drip into a
+    # stall: at 0.4 s it was 1.5x), the image never whole
+    with faulty_camera(scene_jpeg, drip_interval_s=0.25, huge_bytes=64 << 20) as cam:
         yield cam
 
 
