@@ -19,6 +19,10 @@ HTTP_CODES = {
     431: "headers_too_large",
 }
 
+# the WSGI server's own request parser: it raises these while the app reads the body (a
+# malformed chunked encoding), after the app has started, so they reach the app as exceptions
+CLIENT_ERROR_MODULES = frozenset({"gunicorn.http.errors"})
+
 
 def request_id() -> str:
     """The current request's id (made on first use)."""
@@ -55,6 +59,8 @@ def init_app(app: Flask) -> None:
 
     @app.errorhandler(Exception)
     def _other(exc: Exception) -> Response:
+        if type(exc).__module__ in CLIENT_ERROR_MODULES:  # a malformed body, read late
+            return error_response(400, "bad_request", f"{exc.__class__.__name__}: {exc}")
         app.logger.exception("unhandled error")
         return error_response(500, "internal_error", f"{exc.__class__.__name__}: {exc}")
 

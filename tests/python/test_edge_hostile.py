@@ -376,6 +376,36 @@ def test_chunked_upload_past_the_limit_is_413(edge: str, scene_jpeg: bytes) -> N
     check_http(response, 413, "image_too_large")
 
 
+class BrokenChunks(io.RawIOBase):
+    """A request body as gunicorn reads it when the client's chunked encoding is malformed:
+    the read raises gunicorn's parse error (seen live: "zz" as a chunk size)."""
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        from gunicorn.http.errors import InvalidChunkSize
+
+        raise InvalidChunkSize(b"zz")
+
+
+@pytest.mark.parametrize(
+    ("path", "content_type"),
+    [("/v1/delivery", "image/jpeg"), ("/v1/delivery/visualization", "image/png")],
+)
+def test_malformed_chunked_body_under_gunicorn_is_a_json_400(
+    client: FlaskClient, path: str, content_type: str
+) -> None:
+    """Before: gunicorn's InvalidChunkSize escaped the body read and was a 500 internal_error."""
+    response = client.post(
+        path,
+        content_type=content_type,
+        headers={"Transfer-Encoding": "chunked"},
+        environ_overrides={"wsgi.input": BrokenChunks(), "wsgi.input_terminated": True},
+    )
+    assert "InvalidChunkSize" in check(response, 400, "bad_request")
+
+
 # ---------------------------------------------------------------- the legacy cameraHostname
 
 
