@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import socket
 import struct
 import time
@@ -218,6 +219,22 @@ def test_wrong_methods_on_every_route_are_json_405(
         response = client.open(path, method=method)
         check(response, 405, "method_not_allowed")
         assert allowed <= set(response.headers["Allow"].split(", ")), response.headers
+
+
+def test_wrong_methods_on_every_rule_of_the_app_are_json_405(
+    app: Flask, client: FlaskClient
+) -> None:
+    """Every route the app serves, not only those in the document (/, /ui/, /ui/login and
+    the static files too)."""
+    rules = list(app.url_map.iter_rules())
+    assert {r.rule for r in rules} >= {"/", "/ui/", "/ui/login", "/ui/static/<path:filename>"}
+    for rule in rules:
+        path = re.sub(r"<[^>]+>", "x", rule.rule)
+        allowed = set(rule.methods or ())
+        for method in sorted({"GET", "POST", "PUT", "DELETE", "PATCH", "TRACE", "FOO"} - allowed):
+            response = client.open(path, method=method)
+            check(response, 405, "method_not_allowed")
+            assert allowed - {"OPTIONS"} <= set(response.headers["Allow"].split(", ")), rule
 
 
 # ---------------------------------------------------------------- bodies
