@@ -5,10 +5,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import cv2
 from flask import Blueprint, Response, current_app, jsonify, request
 
-from edge.errors import BadParameterError, EdgeError, ImageTooLargeError
-from edge.service import EdgeService, Outcome
+from edge.errors import BadParameterError, ImageTooLargeError
+from edge.service import LOG_IMAGE_WIDTH_PX, EdgeService, Outcome
 from edge.visualize import encode_png, render
 from edge.web.errors import request_id
 from edge.web.params import int_list, optional_int
@@ -84,10 +85,14 @@ def visualization() -> Response:
     outcome = _run("/v1/delivery/visualization")
     if outcome.error is not None:
         raise outcome.error
+    full = outcome.image_full_bgr
+    assert full is not None  # a result is computed from an image
     record = service().log.get(outcome.request_id)
     small = record.image_small_bgr() if record is not None else None
-    if record is None or small is None:
-        raise EdgeError(f"request {outcome.request_id} has no image to draw")
-    cfg = service().cfg
-    png = encode_png(render(small, record.scale, outcome.result, cfg, outcome.image_full_bgr))
+    if record is None or small is None:  # dropped from the log by newer requests: resize again
+        scale = min(1.0, LOG_IMAGE_WIDTH_PX / full.shape[1])
+        small = cv2.resize(full, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    else:
+        scale = record.scale
+    png = encode_png(render(small, scale, outcome.result, service().cfg, full))
     return Response(png, mimetype="image/png")

@@ -423,6 +423,20 @@ def test_malformed_chunked_body_under_gunicorn_is_a_json_400(
     assert "InvalidChunkSize" in check(response, 400, "bad_request")
 
 
+def test_visualization_whose_log_record_is_already_gone_is_drawn_not_a_500(
+    app: Flask, client: FlaskClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """More requests than the request log holds finish between this one's run and its
+    drawing (threaded server): its record is gone. Before: a bare EdgeError, a 500."""
+    log = app.extensions["edge"].log
+    monkeypatch.setattr(log, "get", lambda _rid: None)
+    response = client.get("/v1/delivery/visualization")
+    assert response.status_code == 200, response.get_data(as_text=True)
+    assert response.mimetype == "image/png"
+    drawing = cv2.imdecode(np.frombuffer(response.get_data(), np.uint8), cv2.IMREAD_COLOR)
+    assert drawing is not None and drawing.shape[1] >= 960
+
+
 # ---------------------------------------------------------------- the legacy cameraHostname
 
 
