@@ -34,6 +34,7 @@ class EdgeConfig:
     # marker detection
     weights_path: str = ""
     torch_threads: int = 2
+    opencv_threads: int = -1  # -1: OpenCV's own choice; gunicorn workers use 1 (one per core)
     detect_width_px: int = 512
     tile_px: int = 400
     tile_overlap_px: int = 32

@@ -48,6 +48,8 @@ class EdgeService:
         self.cfg = cfg
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
+        if cfg.opencv_threads >= 0:
+            cv2.setNumThreads(cfg.opencv_threads)  # process-wide, like torch's setting
         self.model = (
             model
             if model is not None

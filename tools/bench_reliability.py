@@ -118,17 +118,27 @@ def render_scenes(folder: Path, count: int) -> None:
 
 
 class MemoryWatch:
-    """Samples the workers' total RSS once a second in the background; keeps the peak."""
+    """Samples the workers' total RSS once a second in the background."""
 
     def __init__(self, server: Served) -> None:
         self.server = server
-        self.peak_mb = 0.0
+        self.samples_mb: list[float] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
         while not self._stop.wait(1.0):
-            self.peak_mb = max(self.peak_mb, sum(self.server.worker_rss_mb().values()))
+            self.samples_mb.append(sum(self.server.worker_rss_mb().values()))
+
+    @property
+    def peak_mb(self) -> float:
+        """The highest total RSS seen."""
+        return max(self.samples_mb, default=0.0)
+
+    def second_half_spread_mb(self) -> float:
+        """Highest minus lowest total RSS over the run's second half (0: flat)."""
+        half = self.samples_mb[len(self.samples_mb) // 2 :]
+        return max(half) - min(half) if half else 0.0
 
     def __enter__(self) -> MemoryWatch:
         self._thread.start()
@@ -191,6 +201,7 @@ def measure(edge: Served, args: argparse.Namespace) -> dict[str, Any]:
         "memory_mb_start": round(sum(rss_start.values()), 1),
         "memory_mb_end": round(sum(rss_end.values()), 1),
         "memory_mb_peak": round(memory.peak_mb, 1),
+        "memory_mb_second_half_spread": round(memory.second_half_spread_mb(), 1),
         "workers_restarted": sorted(rss_end) != pids,
         "model_loads": model_loads(edge),
     }
@@ -229,8 +240,11 @@ def print_load(load: dict[str, Any]) -> None:
     )
     print(
         f"worker memory (RSS, all workers): start {load['memory_mb_start']} MB, end "
-        f"{load['memory_mb_end']} MB, peak {load['memory_mb_peak']} MB; workers restarted: "
-        f"{load['workers_restarted']}; model loads: {load['model_loads']} "
+        f"{load['memory_mb_end']} MB, peak {load['memory_mb_peak']} MB, spread over the second "
+        f"half {load['memory_mb_second_half_spread']} MB"
+    )
+    print(
+        f"workers restarted: {load['workers_restarted']}; model loads: {load['model_loads']} "
         f"for {load['workers']} workers"
     )
 

@@ -9,12 +9,14 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import pytest
 import requests
 
 from edge.__main__ import main as edge_main
 from edge.config import EdgeConfig, load_config
 from edge.model import load_model
+from edge.service import EdgeService
 from edge.train import evaluate, parse_args, train
 
 
@@ -30,6 +32,18 @@ def test_config_file_then_environment(tmp_path: Path) -> None:
     assert cfg.camera_allow_list == ("cam:8000", "cam2")
     assert cfg.object_radius_mm == 35.5
     assert cfg.torch_threads == 1
+
+
+def test_opencv_threads_apply_to_the_process_and_minus_one_leaves_them() -> None:
+    before = cv2.getNumThreads()
+    try:
+        EdgeService(EdgeConfig(opencv_threads=1, torch_threads=0), model=load_model())
+        assert cv2.getNumThreads() == 1
+        cv2.setNumThreads(3)
+        EdgeService(EdgeConfig(torch_threads=0), model=load_model())  # default -1: untouched
+        assert cv2.getNumThreads() == 3
+    finally:
+        cv2.setNumThreads(before)
 
 
 def test_config_rejects_unknown_keys(tmp_path: Path) -> None:
