@@ -33,6 +33,7 @@ PNG_IEND = b"IEND\xaeB`\x82"
 SOF_MARKERS = frozenset({*range(0xC0, 0xD0)} - {0xC4, 0xC8, 0xCC})  # not DHT, JPG, DAC
 STANDALONE_MARKERS = frozenset({0x01, *range(0xD0, 0xD8)})  # TEM, RST0..7: no length field
 SOS = b"\xff\xda"  # start of scan: never inside entropy-coded data (0xFF is stuffed there)
+MAX_ASPECT = 16  # a camera image is 4:3 or 16:9; a sliver cannot show the cell (and breaks resizes)
 MAX_JPEG_SCANS = 100  # progressive encoders write about 10; each scan is a pass over the image
 MAGIC_NAMES = (
     (b"BM", "BMP"),
@@ -160,6 +161,10 @@ def decode_image(data: bytes, cfg: EdgeConfig) -> np.ndarray:
     if w * h > cfg.max_image_pixels:
         raise ImageTooLargeError(
             f"{kind} header says {w}x{h} px, over {cfg.max_image_pixels} pixels (not decoded)"
+        )
+    if max(w, h) > MAX_ASPECT * min(w, h):
+        raise ImageDecodeError(
+            f"{kind} of {w}x{h} px: sides over {MAX_ASPECT}:1 cannot show the cell"
         )
     if not _complete(kind, data):
         raise ImageDecodeError(f"{kind} of {len(data)} bytes is truncated (no end marker)")

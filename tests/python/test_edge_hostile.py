@@ -358,6 +358,22 @@ def test_other_formats_are_not_decoded(client: FlaskClient, data: bytes, named: 
     assert named in message and "not a JPEG or PNG" in message
 
 
+@pytest.mark.parametrize("ext", [".jpg", ".png"])
+@pytest.mark.parametrize(("w", "h"), [(5000, 1), (40000, 2), (4000, 200), (1, 5000)])
+def test_a_sliver_of_an_image_is_422_not_a_500(
+    client: FlaskClient, ext: str, w: int, h: int
+) -> None:
+    """Sides over 16:1 cannot show the cell. Before: a 5000 x 1 image passed every bound and
+    its copy for the request log (960 px wide) had 0 rows: an OpenCV assertion, a 500."""
+    mime = "image/png" if ext == ".png" else "image/jpeg"
+    for path in ("/v1/delivery", "/v1/delivery/visualization"):
+        response = client.post(path, data=encoded(ext, w, h), content_type=mime)
+        assert f"{w}x{h}" in check(response, 422, "image_undecodable")
+    # a small image of a camera's shape is read (and has no markers)
+    response = client.post("/v1/delivery", data=encoded(ext, 64, 48), content_type=mime)
+    check(response, 422, "markers_not_found")
+
+
 def test_bmp_over_the_pixel_bound_is_refused_undecoded(client: FlaskClient) -> None:
     """A real 2500 x 2000 BMP (5 Mpx > 4 Mpx): its size cannot be bounded from a JPEG/PNG
     header, so it is refused, not decoded."""
