@@ -61,8 +61,10 @@ def init_app(app: Flask) -> None:
     def _other(exc: Exception) -> Response:
         if type(exc).__module__ in CLIENT_ERROR_MODULES:  # a malformed body, read late
             return error_response(400, "bad_request", f"{exc.__class__.__name__}: {exc}")
-        app.logger.exception("unhandled error")
-        return error_response(500, "internal_error", f"{exc.__class__.__name__}: {exc}")
+        app.logger.exception("unhandled error in request %s", request_id())
+        # the text stays in the log: it may name files, addresses or configuration
+        message = f"internal error ({exc.__class__.__name__}); the server log has the details"
+        return error_response(500, "internal_error", message)
 
     @app.after_request
     def _header(response: Response) -> Response:

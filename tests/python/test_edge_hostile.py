@@ -453,6 +453,26 @@ def test_visualization_whose_log_record_is_already_gone_is_drawn_not_a_500(
     assert drawing is not None and drawing.shape[1] >= 960
 
 
+def test_an_unexpected_error_is_a_json_500_that_keeps_its_text_in_the_log(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """The last resort: DESIGN.md's JSON error, no traceback, and the exception's own text
+    (here a path and an address) only in the server log. Before: echoed to the client."""
+    app = create_app({"model": shared_model(), "camera_url": "http://127.0.0.1:9"})
+
+    @app.get("/boom")
+    def boom() -> str:
+        raise RuntimeError("cannot open /srv/edge/secret.yaml for cam:pw@10.1.1.1")
+
+    response = app.test_client().get("/boom")
+    assert response.status_code == 500 and response.mimetype == "application/json"
+    body = response.get_data(as_text=True)
+    jsonschema.validate(response.get_json(), ERROR_SCHEMA)
+    message = response.get_json()["error"]["message"]
+    assert "RuntimeError" in message and "secret" not in body and "Traceback" not in body
+    assert "secret.yaml" in caplog.text and response.headers["X-Request-ID"] in caplog.text
+
+
 # ---------------------------------------------------------------- the legacy cameraHostname
 
 
