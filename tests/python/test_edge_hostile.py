@@ -577,6 +577,44 @@ def test_legacy_hostname_not_allowed_is_never_fetched(
     assert sum(camera.hits.values()) == hits_before + 1
 
 
+def test_legacy_hostname_spellings_beyond_the_first_list_are_refused_unconnected(
+    client: FlaskClient, camera: FaultyCamera, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """More spellings: the allowed entry percent-encoded or with a tab, an IPv6 zone id,
+    IPv4-compatible and NAT64 forms of loopback, names that resolve to loopback, other schemes
+    and a port past 65535. The allow-list is an exact match: 400, and not even a lookup."""
+    allowed = camera_host(camera)
+    host, port = allowed.split(":")
+    lookups: list[Any] = []
+    connects: list[Any] = []
+
+    def no_lookup(*args: Any, **_: Any) -> list[Any]:
+        lookups.append(args)
+        return []
+
+    monkeypatch.setattr(socket, "getaddrinfo", no_lookup)
+    monkeypatch.setattr(socket.socket, "connect", lambda _s, address: connects.append(address))
+    names = [
+        f"LOCALHOST:{port}",
+        allowed.replace(":", "%3A"),
+        allowed.replace(".", "%2E"),
+        f"[fe80::1%25eth0]:{port}",
+        f"[::127.0.0.1]:{port}",
+        f"[64:ff9b::7f00:1]:{port}",
+        f"127.0.0.1.nip.io:{port}",
+        f"localtest.me:{port}",
+        f"{host}:{int(port) + 65536}",
+        f"file:///etc/passwd#{allowed}",
+        f"gopher://{allowed}/",
+        f"https://{allowed}",
+        f"//{allowed}",
+        f"{allowed}\t",
+    ]
+    for name in names:
+        check(legacy(client, name), 400, "camera_not_allowed")
+    assert lookups == [] and connects == []
+
+
 def test_legacy_allowed_hostname_is_fetched(client: FlaskClient, camera: FaultyCamera) -> None:
     before = camera.hits["good"]
     response = legacy(client, camera_host(camera))
