@@ -8,16 +8,16 @@ from collections.abc import Mapping
 from edge.errors import BadParameterError
 from edge.openapi import INT_LIST_PATTERN
 
-INT_RE = re.compile(r"[+-]?[0-9]{1,18}")  # ASCII digits only (int() also takes "1_0", "٣")
+INT_RE = re.compile(r"[+-]?[0-9]+")  # ASCII digits only (int() also takes "1_0", "٣")
 INT_LIST_RE = re.compile(INT_LIST_PATTERN)
 
 
 def optional_int(args: Mapping[str, str], name: str) -> int | None:
     """An optional integer parameter; BadParameterError if present but not an integer."""
     raw = args.get(name)
-    if raw is None or raw == "":
+    if raw is None:
         return None
-    if not INT_RE.fullmatch(raw):
+    if not INT_RE.fullmatch(raw):  # an empty value too: the document says integer
         raise BadParameterError(f"{name}={raw[:80]!r} is not an integer")
     return int(raw)
 

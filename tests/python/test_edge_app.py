@@ -129,7 +129,9 @@ def test_legacy_endpoint(client: FlaskClient, camera: str) -> None:
     ("query", "status", "code"),
     [
         ("destination=two", 400, "bad_parameter"),
+        ("destination=", 400, "bad_parameter"),  # the document says integer: empty is not one
         ("exclude=1,x", 400, "bad_parameter"),
+        ("destination=" + "9" * 40, 404, "unknown_destination"),  # an integer, just no such one
         ("destination=0", 404, "unknown_destination"),
         ("destination=5", 404, "unknown_destination"),
         ("exclude=9", 404, "unknown_destination"),

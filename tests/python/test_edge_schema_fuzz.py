@@ -6,6 +6,7 @@ Seeded (derandomize) and bounded (max_examples) so CI runs the same cases in a f
 
 from __future__ import annotations
 
+import os
 from collections import defaultdict
 from collections.abc import Iterator
 from typing import Any
@@ -24,8 +25,10 @@ from edge.openapi import openapi_document
 
 pytestmark = pytest.mark.slow  # about 10 s: a few hundred requests, some run the whole pipeline
 TOKEN = "fuzz-token-3f9a"
+# EDGE_FUZZ_EXAMPLES=500 for a deeper run by hand; CI runs the same 15 per operation each time
+FUZZ_EXAMPLES = int(os.environ.get("EDGE_FUZZ_EXAMPLES", "15"))
 FUZZ = settings(
-    max_examples=15,
+    max_examples=FUZZ_EXAMPLES,
     derandomize=True,
     database=None,
     deadline=None,
@@ -36,9 +39,14 @@ FUZZ = settings(
 # The legacy cameraHostname is any string by the document but must be on the allow-list (which
 # /openapi.json does not reveal): its 400 camera_not_allowed is the designed refusal.
 ACCEPTED = ["2xx", "404", "422"]
+# invalid data must be refused as a client error; 414 is a query string over max_query_bytes
+REFUSED = ["400", "401", "404", "405", "413", "414", "422"]
 CONFIG = SchemathesisConfig.from_dict(
     {
-        "checks": {"positive_data_acceptance": {"expected-statuses": ACCEPTED}},
+        "checks": {
+            "positive_data_acceptance": {"expected-statuses": ACCEPTED},
+            "negative_data_rejection": {"expected-statuses": REFUSED},
+        },
         "operations": [
             {
                 "include-path": "/AI_Service/compute_deliveryInformation",
