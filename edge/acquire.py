@@ -67,12 +67,12 @@ def capture_url(camera_url: str) -> str:
 def legacy_camera_url(hostname: str, cfg: EdgeConfig) -> str:
     """Camera URL for the legacy cameraHostname; CameraNotAllowedError unless allow-listed."""
     if hostname not in cfg.camera_allow_list:
-        shown = [_shown_entry(entry) for entry in cfg.camera_allow_list]
+        shown = [shown_entry(entry) for entry in cfg.camera_allow_list]
         raise CameraNotAllowedError(f"cameraHostname {hostname!r} is not on the allow-list {shown}")
     return hostname if "://" in hostname else f"http://{hostname}"
 
 
-def _shown_entry(entry: str) -> str:
+def shown_entry(entry: str) -> str:
     """An allow-list entry ("host:port", "user:pw@host" or a URL) without its credentials."""
     if "://" in entry:
         return redacted(entry)

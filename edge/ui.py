@@ -9,13 +9,14 @@ from typing import Any
 
 from flask import Blueprint, Response, make_response, redirect, render_template, request, url_for
 
-from edge.acquire import redacted
+from edge.acquire import redacted, shown_entry
 from edge.model import WEIGHTS_PATH
 from edge.service import EdgeService
 from edge.web.delivery import service
 from edge.web.guard import UI_COOKIE, ui_cookie_value
 
 MAX_LOGIN_BYTES = 4096  # a form with one token field
+UI_SESSION_S = 12 * 3600  # the sign-in cookie lasts a working day
 
 bp = Blueprint(
     "ui",
@@ -32,7 +33,7 @@ def config_summary(svc: EdgeService) -> dict[str, Any]:
     weights = Path(cfg.weights_path) if cfg.weights_path else WEIGHTS_PATH
     return {
         "camera_url": redacted(cfg.camera_url),
-        "camera_allow_list": list(cfg.camera_allow_list),
+        "camera_allow_list": [shown_entry(e) for e in cfg.camera_allow_list],
         "model_file": weights.name,
         "model_channels": list(svc.model.channels),
         "destinations": cfg.destinations,
@@ -74,6 +75,7 @@ def login() -> Response:
     answer.set_cookie(
         UI_COOKIE,
         ui_cookie_value(token),
+        max_age=UI_SESSION_S,
         httponly=True,
         samesite="Strict",
         secure=request.is_secure,

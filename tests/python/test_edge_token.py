@@ -190,6 +190,7 @@ def test_signing_in_sets_a_cookie_that_is_not_the_token_and_opens_page_and_api(e
         assert answer.status_code == 302 and answer.headers["Location"].endswith("/ui/")
         set_cookie = answer.headers["Set-Cookie"]
         assert "HttpOnly" in set_cookie and "SameSite=Strict" in set_cookie
+        assert "Max-Age=43200" in set_cookie  # a working day, then sign in again
         assert TOKEN not in set_cookie
         assert browser.cookies[UI_COOKIE] == ui_cookie_value(TOKEN)
         page = browser.get(f"{edge}/ui/", timeout=10)

@@ -67,6 +67,16 @@ def test_the_configuration_summary_names_the_model_file() -> None:
     assert "(last 7)" in app.test_client().get("/ui/").text
 
 
+def test_the_page_does_not_show_camera_credentials() -> None:
+    app = make_app(
+        camera_url="http://cam:pw1@cam.example:8000",
+        camera_allow_list=["user:pw2@cam2:8000", "http://u:pw3@cam3:8000"],
+    )
+    html = app.test_client().get("/ui/").text
+    assert "pw1" not in html and "pw2" not in html and "pw3" not in html
+    assert "***@cam2:8000" in html and "http://***@cam3:8000" in html
+
+
 def test_the_page_assets_are_served(client: FlaskClient) -> None:
     html = client.get("/ui/").text
     assets = re.findall(r'(?:src|href)="(/ui/static/[^"]+)"', html)

@@ -9,7 +9,8 @@ Modes (`FaultyCamera.MODES`):
   drip            200 image/jpeg with the frame's Content-Length, then `drip_bytes` every
                   `drip_interval_s`: never a read timeout if the interval is below it, but the
                   image takes for ever (a total deadline must cut it).
-  stall           200 headers (Content-Length of the frame), then nothing until the client leaves.
+  stall           200 headers (Content-Length of the frame), then nothing until the camera is
+                  stopped (the client gives up long before).
   close_mid_body  200 headers with the full Content-Length, half of the frame, then close.
   html            200 text/html: a web page instead of an image (a proxy's or router's page).
   huge            200 image/jpeg, no Content-Length, `huge_bytes` streamed until the client stops.
