@@ -186,10 +186,15 @@ class LoadReport:
         return dict(Counter(s.code or "ok" for s in self.samples))
 
 
-def one_request(session: requests.Session, url: str, timeout_s: float) -> tuple[int, str]:
-    """GET url once: (status, "" if a good delivery answer else the error code)."""
+def one_request(
+    session: requests.Session, url: str, timeout_s: float, headers: dict[str, str] | None = None
+) -> tuple[int, str]:
+    """GET url once: (status, "" if a good delivery answer else the error code); headers
+    default to the token header of $EDGE_API_TOKEN."""
     try:
-        answer = session.get(url, timeout=timeout_s, headers=token_headers())
+        answer = session.get(
+            url, timeout=timeout_s, headers=token_headers() if headers is None else headers
+        )
     except requests.RequestException as exc:
         return 0, exc.__class__.__name__
     try:
@@ -209,6 +214,7 @@ def run_load(
     interval_s: float = 0.0,
     timeout_s: float = 30.0,
     seed: int = 0,
+    headers: dict[str, str] | None = None,
 ) -> LoadReport:
     """`clients` threads asking `url` until `duration_s` has passed; each client starts a
     request at most every `interval_s` (0: back to back), at a random phase so that the
@@ -230,7 +236,7 @@ def run_load(
                 if now_s >= duration_s:
                     return
                 t0 = time.monotonic()
-                status, code = one_request(session, url, timeout_s)
+                status, code = one_request(session, url, timeout_s, headers)
                 sample = Sample(now_s, (time.monotonic() - t0) * 1e3, status, code)
                 with lock:
                     report.samples.append(sample)
@@ -246,13 +252,15 @@ def run_load(
     return report
 
 
-def sequential_latency_ms(url: str, count: int, timeout_s: float = 30.0) -> list[float]:
+def sequential_latency_ms(
+    url: str, count: int, timeout_s: float = 30.0, headers: dict[str, str] | None = None
+) -> list[float]:
     """Latencies of `count` requests sent one at a time (an idle server's single request)."""
     out = []
     with requests.Session() as session:
         for _ in range(count):
             t0 = time.monotonic()
-            status, code = one_request(session, url, timeout_s)
+            status, code = one_request(session, url, timeout_s, headers)
             if code:
                 raise RuntimeError(f"single request failed: HTTP {status} {code}")
             out.append((time.monotonic() - t0) * 1e3)

@@ -29,6 +29,8 @@ from edge.loadgen import (
 
 pytestmark = pytest.mark.slow
 WORKERS = 2
+TOKEN = "load-token-5c2e"  # the production server runs with a token: it must work under load
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +41,7 @@ def edge_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
         (folder / f"scene_{i}.jpg").write_bytes(scene.jpeg)
     camera_port, edge_port = free_port(), free_port()
     with served(camera_command(camera_port, folder), camera_port) as camera:
-        env = {"EDGE_CAMERA_URL": camera.url}
+        env = {"EDGE_CAMERA_URL": camera.url, "EDGE_API_TOKEN": TOKEN}
         with served(gunicorn_command(edge_port, WORKERS), edge_port, env, WORKERS) as edge:
             yield edge
 
@@ -60,10 +62,10 @@ def raw_exchange(url: str, request: bytes) -> tuple[int, str, dict[str, Any]]:
 
 def test_eight_clients_get_only_good_answers_and_workers_stay_flat(edge_server: Served) -> None:
     url = edge_server.url + "/v1/delivery"
-    sequential_latency_ms(url, 2 * WORKERS)  # every worker has answered once: buffers allocated
+    sequential_latency_ms(url, 2 * WORKERS, headers=AUTH)  # every worker has answered once
     pids_before = sorted(edge_server.worker_rss_mb())
     rss_before = sum(edge_server.worker_rss_mb().values())
-    report = run_load(url, clients=8, duration_s=8.0)
+    report = run_load(url, clients=8, duration_s=8.0, headers=AUTH)
     rss_after = sum(edge_server.worker_rss_mb().values())
     assert report.errors == 0, report.outcomes()
     assert len(report.samples) >= 8  # every client was answered at least once
@@ -96,8 +98,30 @@ def test_too_many_header_fields_and_a_bad_method_are_json_errors(edge_server: Se
     assert set(body["error"]) == {"code", "message", "request_id"}
 
 
-def test_the_server_still_answers_after_the_refusals(edge_server: Served) -> None:
-    assert sequential_latency_ms(edge_server.url + "/v1/delivery", 1)[0] > 0
+def test_the_apps_own_refusals_come_through_gunicorn(edge_server: Served) -> None:
+    query = "exclude=" + "1," * 1500  # over the app's 2048 bytes, under gunicorn's 4094
+    status, content_type, body = raw_exchange(
+        edge_server.url, f"GET /v1/delivery?{query} HTTP/1.1\r\nHost: x\r\n{_auth()}\r\n".encode()
+    )
+    assert (status, content_type, body["error"]["code"]) == (
+        414,
+        "application/json",
+        "query_too_long",
+    )
+    status, _, body = raw_exchange(
+        edge_server.url, b"GET /v1/delivery HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
+    )
+    assert (status, body["error"]["code"]) == (401, "unauthorized")
+
+
+def _auth() -> str:
+    return "".join(f"{k}: {v}\r\n" for k, v in AUTH.items()) + "Connection: close\r\n"
+
+
+def test_the_server_still_answers_and_never_logged_the_token(edge_server: Served) -> None:
+    assert sequential_latency_ms(edge_server.url + "/v1/delivery", 1, headers=AUTH)[0] > 0
+    log = edge_server.log_text()
+    assert "marker model loaded" in log and TOKEN not in log
 
 
 def test_json_error_bytes_is_a_whole_http_answer() -> None:
