@@ -13,7 +13,8 @@ way the camera can misbehave (agv.sim.faulty_camera) against a live edge server:
 outcome (recovered / safe stop / failed).
 
 Prints tables; with --json the last line is one JSON object with `requests`, `errors`,
-`latency_ms_p99`, `faults_total`, `faults_safe` and the rest.
+`latency_ms_p99`, `faults_total`, `faults_safe` and the rest. Exit status 1 if a request of the
+target run failed or a fault ended "failed".
 Usage: python tools/bench_reliability.py [--clients 8] [--duration-s 60] [--interval 4]
        [--saturate-s 30] [--no-faults] [--no-load] [--faults A,B] [--json]
 """
@@ -360,7 +361,13 @@ def main(argv: list[str] | None = None) -> int:
         )
     if args.json:
         print(json.dumps(totals))
-    return 0
+    return 0 if all_safe(totals) else 1
+
+
+def all_safe(totals: dict[str, Any]) -> bool:
+    """Exit status 0 only without a failed request or a failed fault (the latency target is
+    reported, not enforced: it depends on the machine)."""
+    return totals.get("errors", 0) == 0 and totals.get("faults_safe") == totals.get("faults_total")
 
 
 if __name__ == "__main__":

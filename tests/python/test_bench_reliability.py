@@ -31,6 +31,24 @@ def test_a_camera_fault_and_a_robot_fault_end_in_the_table_and_the_json() -> Non
     assert "safe (recovered or safe stop): 2 of 2" in done.stdout
 
 
+def test_the_exit_status_says_whether_everything_was_safe() -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_reliability", TOOL)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.all_safe({"errors": 0, "faults_total": 3, "faults_safe": 3})
+    assert not bench.all_safe({"errors": 1, "faults_total": 3, "faults_safe": 3})
+    assert not bench.all_safe({"errors": 0, "faults_total": 3, "faults_safe": 2})
+    row = bench.judge_camera_fault("html", (502, "camera_not_an_image"), (422, "x"), 0.1, True)
+    assert row["outcome"] == "failed" and row["checks"]["expected_error"] is False
+    slow = bench.judge_camera_fault(
+        "drip", (504, "camera_timeout"), (504, "camera_timeout"), 9.0, True
+    )
+    assert slow["outcome"] == "failed" and slow["checks"]["within_timeout"] is False
+
+
 def test_an_unknown_fault_is_refused_by_name() -> None:
     done = run_tool("--faults", "edge_camera_html,no_such_fault")
     assert done.returncode == 2
