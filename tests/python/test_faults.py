@@ -117,7 +117,9 @@ def test_camera_frames_stop_in_a_turn_the_turn_stops_within_200_ms() -> None:
         "robot_still",
     )  # fmt: skip
     assert delay_ms(outcome) <= 200.0
-    assert "no camera frame for 0.20 s during a turn of +90 deg" in outcome.detail
+    assert "no camera frame for 0.20 s while turning blind in turn (turning +90 deg at J1)" in (
+        outcome.detail
+    )
 
 
 def test_camera_read_hangs_the_motor_watchdog_stops_the_wheels_within_200_ms() -> None:

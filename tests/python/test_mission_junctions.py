@@ -157,3 +157,69 @@ def drive_leg_from_here(world: SimWorld, config: AgvConfig, runner) -> None:
     ctx = runner.context(1)
     leg = plan_route(world.cell_map, 1).outbound
     runner.drive(ctx, follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
+
+
+def blind_straight(runner, ticks: int | None = None):
+    """A blind phase (no frame wanted): straight on at the approach speed, for ever or `ticks`."""
+    command = runner.follower.straight(60.0, look=False)
+    k = 0
+    while ticks is None or k < ticks:
+        yield command
+        k += 1
+    return "done"
+
+
+def test_a_blind_phase_stops_within_the_frame_timeout_when_the_camera_goes_silent() -> None:
+    """Before: a phase that wanted no frames read none, so it drove on blind for as long as it
+    lasted (here until the job timeout) without noticing the dead camera."""
+    world = SimWorld(None, seed=3)
+    config = AgvConfig()
+    runner = build_sim_runner(config, world, UNUSED_EDGE)
+    runner.reset_pose(*world.cell_map.source_pose())
+    inner = runner.frame_source
+    reads: list[float] = []
+
+    def dies_at_1_s(t_s: float):
+        reads.append(t_s)
+        return inner(t_s) if t_s < 1.0 else None
+
+    runner.frame_source = dies_at_1_s
+    off_s: list[float] = []
+    set_wheels = world.set_wheels
+
+    def record(left: float, right: float) -> None:
+        set_wheels(left, right)
+        if left == right == 0.0 and not off_s and world.time_s >= 1.0:
+            off_s.append(world.time_s)
+
+    world.set_wheels = record  # type: ignore[method-assign]
+    ctx = runner.context(1)
+    ctx.change(MissionState.CREEP, "a test's blind phase")
+    started_s = world.time_s
+    with pytest.raises(MissionAbortError) as aborted:
+        runner.drive(ctx, blind_straight(runner), JobResult(index=1, started_s=started_s))
+    assert str(aborted.value).startswith(
+        "no camera frame for 0.20 s while driving blind in creep (a test's blind phase): stopped at"
+    )
+    last_frame_s = max(t for t in reads if t < 1.0)
+    assert np.diff(reads) == pytest.approx(1.0 / 30.0)  # a read every tick, blind as it is
+    assert off_s and off_s[0] - last_frame_s == pytest.approx(0.2, abs=1e-6)
+    world.step(0.5)
+    assert world.track_speeds_mm_s == pytest.approx((0.0, 0.0), abs=1.0)
+
+
+def test_a_healthy_blind_phase_reads_every_frame_and_ends_normally() -> None:
+    world = SimWorld(None, seed=3)
+    runner = build_sim_runner(AgvConfig(), world, UNUSED_EDGE)
+    runner.reset_pose(*world.cell_map.source_pose())
+    inner = runner.frame_source
+    reads: list[float] = []
+
+    def counted(t_s: float):
+        reads.append(t_s)
+        return inner(t_s)
+
+    runner.frame_source = counted
+    ctx = runner.context(1)
+    outcome = runner.drive(ctx, blind_straight(runner, 60), JobResult(index=1, started_s=0.0))
+    assert outcome == "done" and len(reads) == 60  # 60 commands: 60 ticks, each with a read

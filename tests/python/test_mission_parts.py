@@ -94,24 +94,26 @@ def test_robot_to_cell_inverts_cell_to_robot(
     assert robot_to_cell(*cell_to_robot(px, py, pose), pose) == pytest.approx((px, py), abs=1e-6)
 
 
-def test_frame_watch_aborts_at_most_its_timeout_after_the_last_frame() -> None:
-    from agv.mission.frame_watch import FrameWatch
-    from agv.mission.ticks import MissionAbortError, TickInput
+def test_camera_watch_stops_a_moving_command_at_most_its_timeout_after_the_last_frame() -> None:
+    from agv.mission.camera_watch import CameraWatch
+    from agv.mission.ticks import STAND_AND_LOOK, TickInput, WheelCommand
 
     dt_s = 1.0 / 30.0
     pose = Pose(0.0, 0.0, 0.0)
+    blind = WheelCommand(0.2, 0.2, look=False)
+    watch = CameraWatch(0.2, started_s=0.0)
 
-    def tick(observation: object) -> TickInput:
-        return TickInput(0.0, dt_s, observation, pose, 0.0)
+    def tick(k: int, fresh: bool) -> TickInput:
+        t_s = k * dt_s
+        return TickInput(t_s, dt_s, None, pose, 0.0, watch.saw(t_s, fresh))
 
-    watch = FrameWatch(0.2, "a test turn")
-    for _ in range(100):
-        watch.update(tick(None), asked=False)  # blind ticks never count
-    watch.update(tick(object()), asked=True)
-    for _ in range(5):  # 5 ticks without a frame: the next one would still be at 200 ms
-        watch.update(tick(None), asked=True)
-    watch.update(tick(object()), asked=True)  # a frame: the count starts again
-    for _ in range(5):
-        watch.update(tick(None), asked=True)
-    with pytest.raises(MissionAbortError, match="no camera frame for 0.20 s during a test turn"):
-        watch.update(tick(None), asked=True)  # the 6th: 200 ms after the last frame
+    # the drive's start counts as a frame: 5 ticks without one, the 6th would be at 200 ms
+    assert not any(watch.must_stop(tick(k, fresh=False), blind) for k in range(1, 6))
+    assert watch.must_stop(tick(6, fresh=False), blind)  # 200 ms since the start: stop now
+    assert not watch.must_stop(tick(6, fresh=False), STAND_AND_LOOK)  # standing is no motion
+    assert not watch.must_stop(tick(7, fresh=True), blind)  # a frame: the count starts again
+    watch.held(10.0)  # paused for 10 s: not camera silence
+    assert not watch.must_stop(tick(7 + 300 + 5, fresh=False), blind)
+    assert watch.must_stop(tick(7 + 300 + 6, fresh=False), blind)
+    with pytest.raises(ValueError, match="frame timeout 0.0 s"):
+        CameraWatch(0.0, 0.0)

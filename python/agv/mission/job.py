@@ -12,6 +12,7 @@ from typing import Any, Protocol
 from agv.config import AgvConfig
 from agv.edge_client import RETRY_STATUSES, Delivery, EdgeError
 from agv.hardware.interface import HardwareError, Robot
+from agv.mission.camera_watch import CameraWatch
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.frames import cell_to_robot
 from agv.mission.line_follow import LineFollower
@@ -243,7 +244,6 @@ class MissionRunner:
             self.config.turn,
             self.config.vehicle,
             turned_since(self.dr),
-            self.config.control.frame_timeout_s,
         )
         if not closed:
             raise MissionAbortError(
@@ -285,13 +285,19 @@ class MissionRunner:
         return None
 
     def drive(self, ctx: DriveContext, behaviour: Behaviour, result: JobResult) -> Any:
-        """Run a behaviour in the fixed-rate loop until it returns; the wheels stop after it."""
+        """Run a behaviour in the fixed-rate loop until it returns; the wheels stop after it.
+
+        Every tick takes the newest frame, whether the behaviour looks at it or not (a blind
+        phase throws it away unprocessed): a command that would turn the wheels on past
+        control.frame_timeout_s since the last fresh frame aborts the job instead, in every
+        phase alike (line following stands and waits for the camera instead: zero command)."""
         clock = self.robot.clock
         loop = FixedRateLoop(clock, 1.0 / self.config.control.rate_hz, time.perf_counter)
         outcome: dict[str, Any] = {}
         command = next(behaviour)
         last_t_s = clock.now_s()
         deadline_s = result.started_s + self.config.run.job_timeout_s
+        camera = CameraWatch(self.config.control.frame_timeout_s, last_t_s)
 
         def tick(t_s: float) -> bool:
             nonlocal command, last_t_s, deadline_s
@@ -299,12 +305,17 @@ class MissionRunner:
             if held_s > 0.0:  # paused (on hardware the clock ran on): the robot stood still
                 last_t_s += held_s
                 deadline_s += held_s
+                camera.held(held_s)
                 t_s = clock.now_s()
             dt_s = t_s - last_t_s
             last_t_s = t_s
             self.dr.update(command.left, command.right, dt_s)
-            observation = self._observe(t_s) if command.look else None
-            tick_in = TickInput(t_s, dt_s, observation, self.dr.pose, self.dr.travelled_mm)
+            frame = self.frame_source(t_s)
+            no_frame_s = camera.saw(t_s, frame is not None)
+            observation = self._observe(frame) if command.look and frame is not None else None
+            tick_in = TickInput(
+                t_s, dt_s, observation, self.dr.pose, self.dr.travelled_mm, no_frame_s
+            )
             try:
                 command = behaviour.send(tick_in)
             except StopIteration as stop:
@@ -313,6 +324,9 @@ class MissionRunner:
                 return False
             if t_s > deadline_s:
                 raise MissionAbortError(f"job exceeded {self.config.run.job_timeout_s:.0f} s")
+            if camera.must_stop(tick_in, command):
+                self.wheels.stop()
+                raise MissionAbortError(self._camera_lost(ctx, tick_in, command))
             self.wheels.set(command.left, command.right)
             self._record_tick(result, t_s, command, observation)
             return True
@@ -324,14 +338,22 @@ class MissionRunner:
             self.loop_stats.merge(loop.stats)
         return outcome.get("value")
 
-    def _observe(self, t_s: float) -> Any:
-        """The pipeline's observation of the newest frame, or None when no fresh frame came."""
-        frame = self.frame_source(t_s)
-        if frame is None:
-            return None
+    def _observe(self, frame: Any) -> Any:
+        """The pipeline's observation of a frame (a glare-split "path" is no path)."""
         observation = self.pipeline.process(frame.image_bgr)
         plausible_path(observation, self.config.control.max_path_coverage)
         return observation
+
+    def _camera_lost(self, ctx: DriveContext, tick: TickInput, command: WheelCommand) -> str:
+        """The abort reason when the camera went silent in a motion: how long, in which phase."""
+        motion = "turning" if command.left * command.right < 0.0 else "driving"
+        sight = "looking" if command.look else "blind"
+        last = ctx.log.transitions[-1].reason if ctx.log.transitions else ""
+        pose = self.dr.pose
+        return (
+            f"no camera frame for {tick.no_frame_s:.2f} s while {motion} {sight} in "
+            f"{ctx.log.state.value} ({last}): stopped at ({pose.x_mm:.0f}, {pose.y_mm:.0f}) mm"
+        )
 
     def _record_tick(
         self, result: JobResult, t_s: float, command: WheelCommand, observation: Any

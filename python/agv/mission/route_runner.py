@@ -26,6 +26,7 @@ from agv.mission.ticks import (
     MissionAbortError,
     TickInput,
     WheelCommand,
+    frame_overdue,
 )
 from agv.mission.turns import search_line, settle, turn_to_line
 from agv.sim.cell_map import Action, Leg, RouteStep
@@ -132,7 +133,7 @@ def nearest_on_polyline(
 
 
 class _Follow:
-    """Per-tick line following with the line-lost counter and the frame-timeout stop.
+    """Per-tick line following with the line-lost counter and the stand for a silent camera.
 
     While the line stays centred the track centre is on the tape: the dead reckoning's
     position is pulled toward the leg's polyline (a known map line) a little every tick.
@@ -142,7 +143,6 @@ class _Follow:
         self.ctx = ctx
         self.leg = leg
         self.lost_frames = 0
-        self.no_frame_s = 0.0
         self.command: WheelCommand = STAND_AND_LOOK
 
     def step(self, tick: TickInput, speed_mm_s: float) -> bool:
@@ -150,19 +150,17 @@ class _Follow:
         obs = tick.observation
         control = self.ctx.config.control
         if obs is None:
-            self.no_frame_s += tick.dt_s
-            # stop now if waiting for the next tick would pass the timeout: the wheels stop at
-            # most frame_timeout_s after the last fresh frame, never a tick later
-            if self.no_frame_s + tick.dt_s > control.frame_timeout_s + 1e-9:
+            # stand (and look) before the drive loop's frame timeout would pass: a camera back
+            # within frame_lost_abort_s lets the following go on
+            if frame_overdue(tick, control.frame_timeout_s):
                 self.command = STAND_AND_LOOK
-            if self.no_frame_s > control.frame_lost_abort_s:
+            if tick.no_frame_s > control.frame_lost_abort_s:
                 raise MissionAbortError(
-                    f"no camera frame for {self.no_frame_s:.1f} s (frame_lost_abort_s = "
+                    f"no camera frame for {tick.no_frame_s:.1f} s (frame_lost_abort_s = "
                     f"{control.frame_lost_abort_s:g}): stopped at ({self.ctx.dr.pose.x_mm:.0f}, "
                     f"{self.ctx.dr.pose.y_mm:.0f}) mm"
                 )
             return True
-        self.no_frame_s = 0.0
         if not obs.path_found:
             self.lost_frames += 1
             self.command = self.ctx.follower.straight(control.creep_speed_mm_s)
@@ -195,7 +193,6 @@ def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
         lost.search_rate_rad_s,
         turn.reacquire_error_max,
         ctx.config.vehicle,
-        ctx.config.control.frame_timeout_s,
     )
     if not found:
         raise MissionAbortError(
@@ -304,9 +301,7 @@ def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
         math.cos(step.heading_out_rad - step.heading_in_rad),
     )
     ctx.change(MissionState.TURN, f"turning {math.degrees(angle_rad):+.0f} deg at {step.junction}")
-    closed, _ = yield from turn_to_line(
-        angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr), cfg.control.frame_timeout_s
-    )
+    closed, _ = yield from turn_to_line(angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr))
     if not closed:
         raise MissionAbortError(f"turn at {step.junction} did not find the branch line")
     # position: the turn was in place on the junction; heading: the turn may have closed a little

@@ -26,13 +26,22 @@ STAND_AND_LOOK = WheelCommand(0.0, 0.0, look=True)
 @dataclass(frozen=True)
 class TickInput:
     """One control tick: clock time, time since the last tick, the newest observation (None when
-    no fresh frame arrived), the dead-reckoning pose and the path length driven so far."""
+    no fresh frame arrived or the last command did not look), the dead-reckoning pose, the path
+    length driven so far and the time since the last fresh frame (the loop takes the newest
+    frame every tick, blind or not: 0.0 when one came this tick)."""
 
     t_s: float
     dt_s: float
     observation: Any  # agv._core.LineObservation | None
     pose: Pose
     travelled_mm: float
+    no_frame_s: float = 0.0
+
+
+def frame_overdue(tick: TickInput, timeout_s: float) -> bool:
+    """Waiting one more tick without a frame would pass timeout_s since the last fresh frame:
+    whatever moves must stop now (so the wheels stop at most timeout_s after it, never later)."""
+    return tick.no_frame_s + tick.dt_s > timeout_s + 1e-9
 
 
 # A behaviour yields one command per tick, receives the next tick, and returns its outcome.

@@ -6,7 +6,6 @@ import math
 from collections.abc import Callable
 
 from agv.config import TurnConfig, VehicleConfig
-from agv.mission.frame_watch import FrameWatch
 from agv.mission.line_follow import rotation_command
 from agv.mission.ticks import STOP, Behaviour, TickInput
 from agv.mission.turn_profile import TurnLimits, TurnProfile
@@ -24,7 +23,6 @@ def turn_to_line(
     turn: TurnConfig,
     vehicle: VehicleConfig,
     turned_rad: Callable[[], float],
-    frame_timeout_s: float = math.inf,
 ) -> Behaviour:
     """Turn by angle_rad on a ruckig profile; the line closes the turn. Returns (closed, turned).
 
@@ -32,10 +30,9 @@ def turn_to_line(
     has turned to within reacquire_within_rad of the angle, the first frame with the path near
     the axis ends the turn. If the profile ends first, the turn goes on slowly for up to
     search_extra_rad.
-    `closed` is False when the line never came back (the caller stops safely). No frame for
-    frame_timeout_s while looking: MissionAbortError (the camera is gone, not the line).
+    `closed` is False when the line never came back (the caller stops safely). The camera's
+    silence is the drive loop's to notice (MissionRunner.drive), blind or looking.
     """
-    watch = FrameWatch(frame_timeout_s, f"a turn of {math.degrees(angle_rad):+.0f} deg")
     limits = TurnLimits(turn.max_rate_rad_s, turn.max_accel_rad_s2, turn.max_jerk_rad_s3)
     profile = TurnProfile(angle_rad, limits)
     direction = 1.0 if angle_rad >= 0.0 else -1.0
@@ -43,7 +40,6 @@ def turn_to_line(
     command = rotation_command(0.0, vehicle, look=False)
     while elapsed_s < profile.duration_s:
         tick: TickInput = yield command
-        watch.update(tick, command.look)
         elapsed_s += tick.dt_s
         done_rad, rate_rad_s = profile.at(elapsed_s)
         fraction = abs(done_rad) / max(abs(angle_rad), 1e-9)
@@ -60,7 +56,6 @@ def turn_to_line(
     command = rotation_command(direction * turn.search_rate_rad_s, vehicle)
     while extra_rad < turn.search_extra_rad:
         tick = yield command
-        watch.update(tick, command.look)
         extra_rad += turn.search_rate_rad_s * tick.dt_s
         if on_line(tick.observation, turn.reacquire_error_max):
             return True, angle_rad + direction * extra_rad
@@ -72,18 +67,14 @@ def search_line(
     rate_rad_s: float,
     error_max: float,
     vehicle: VehicleConfig,
-    frame_timeout_s: float = math.inf,
 ) -> Behaviour:
-    """Sweep left, then right, then back to the start; returns True as soon as the line shows
-    (MissionAbortError after frame_timeout_s without a frame)."""
-    watch = FrameWatch(frame_timeout_s, "the search for the line")
+    """Sweep left, then right, then back to the start; returns True as soon as the line shows."""
     plan = [(-1.0, sweep_rad), (1.0, 2.0 * sweep_rad), (-1.0, sweep_rad)]
     for direction, span_rad in plan:
         turned_rad = 0.0
         command = rotation_command(direction * rate_rad_s, vehicle)
         while turned_rad < span_rad:
             tick: TickInput = yield command
-            watch.update(tick, command.look)
             turned_rad += rate_rad_s * tick.dt_s
             if on_line(tick.observation, error_max):
                 return True
