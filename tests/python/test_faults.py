@@ -20,8 +20,8 @@ from agv.sim.world import SimWorld
 
 ALL_FAULTS = {
     "edge_down_then_back", "edge_down_for_good", "unreachable_drop_point",
-    "camera_frames_stop", "camera_frames_stop_in_turn", "camera_read_hangs",
-    "camera_dropout_brief",
+    "camera_frames_stop", "camera_frames_stop_at_junction", "camera_frames_stop_in_turn",
+    "camera_frames_stop_at_terminal", "camera_read_hangs", "camera_dropout_brief",
     "tape_gap_short", "tape_gap_long", "wheel_slip", "wheel_slip_moderate",
     "lighting_dim", "lighting_glare", "lighting_hard_spots", "lighting_sudden_change",
 }  # fmt: skip
@@ -91,35 +91,71 @@ def test_unreachable_drop_point_creeps_the_most_then_refuses_holding(cell: EdgeC
 
 # --- the onboard camera -----------------------------------------------------------------------
 def delay_ms(outcome: FaultOutcome) -> float:
-    return float(outcome.detail.split("wheels off ")[1].split(" ms")[0])
+    """Wheels off after the fault's start (the sim time the frames stopped)."""
+    return float(outcome.detail.split("wheels off ")[1].split(" ms after the camera stopped")[0])
+
+
+def since_frame_ms(outcome: FaultOutcome) -> float:
+    """Wheels off after the last frame the camera delivered."""
+    return float(outcome.detail.split("stopped, ")[-1].split(" ms after its last frame")[0])
 
 
 def test_camera_frames_stop_the_wheels_go_off_within_200_ms_then_the_job_aborts() -> None:
     outcome = FAULTS["camera_frames_stop"]()
     assert outcome.outcome == "safe_stop", outcome
     assert_all_checks(
-        outcome, "fault_struck_mid_drive", "wheels_off_within_200ms", "at_rest_400ms_later",
+        outcome, "fault_struck_moving", "struck_in_follow_line_looking",
+        "wheels_off_within_200ms", "wheels_off_while_no_frames", "at_rest_400ms_later",
         "aborted_for_no_frames", "nothing_placed", "object_still_held", "robot_still",
     )  # fmt: skip
-    # the last frame came one tick (33 ms) before the first missing one: off 200 ms after it,
-    # seen at the end of that physics step (5 ms). Before: 233 ms after the last frame.
+    # line following stands (and looks) 200 ms after the last frame, then waits 2 s for it
     assert 150.0 <= delay_ms(outcome) <= 200.0
+    assert 167.0 <= since_frame_ms(outcome) <= 200.0
+    assert delay_ms(outcome) <= since_frame_ms(outcome)
     assert "no camera frame for 2.0 s" in outcome.detail
+    assert "struck in follow_line, looking, at 148 mm/s" in outcome.detail
 
 
-def test_camera_frames_stop_in_a_turn_the_turn_stops_within_200_ms() -> None:
-    """Before: the turn went on along its profile and its slow search (about 2 s without a
-    frame), then aborted with "did not find the branch line"."""
-    outcome = FAULTS["camera_frames_stop_in_turn"]()
+@pytest.mark.parametrize(
+    ("name", "phase", "reason"),
+    [
+        (
+            "camera_frames_stop_at_junction",
+            "struck_in_junction_blind",
+            "while driving blind in junction (J1 seen, action right)",
+        ),
+        (
+            "camera_frames_stop_in_turn",
+            "struck_in_turn_blind",
+            "while turning blind in turn (turning +90 deg at J1)",
+        ),
+        (
+            "camera_frames_stop_at_terminal",
+            "struck_in_follow_line_looking",
+            "while driving looking in follow_line (line re-acquired after the turn at J1)",
+        ),
+    ],
+)
+def test_camera_frames_stop_in_a_phase_without_line_following_stops_within_200_ms(
+    name: str, phase: str, reason: str
+) -> None:
+    """A camera dying while the robot moves blind (the junction approach, the turn) or straight
+    on over the last stretch before a terminal: wheels off within 200 ms of the fault's start.
+    Before: those phases read no frame (or ignored a missing one), so the wheels went off
+    1467 ms (junction), 633 ms (turn: 4.0 s after the last frame) and 583 ms (terminal: after
+    which the job placed the object with a dead camera) after the fault."""
+    outcome = FAULTS[name]()
     assert outcome.outcome == "safe_stop", outcome
     assert_all_checks(
-        outcome, "wheels_off_within_200ms", "aborted_for_no_frames", "object_still_held",
-        "robot_still",
+        outcome, "fault_struck_moving", phase, "wheels_off_within_200ms",
+        "wheels_off_while_no_frames", "aborted_for_no_frames", "nothing_placed",
+        "object_still_held", "robot_still", "tracks_at_rest",
     )  # fmt: skip
-    assert delay_ms(outcome) <= 200.0
-    assert "no camera frame for 0.20 s while turning blind in turn (turning +90 deg at J1)" in (
-        outcome.detail
-    )
+    assert delay_ms(outcome) <= 200.0 and since_frame_ms(outcome) <= 200.0
+    assert f"no camera frame for 0.20 s {reason}: stopped at" in outcome.detail
+    if name == "camera_frames_stop_at_terminal":
+        assert outcome.checks["struck_driving_straight_to_the_end"]
+        assert outcome.checks["stopped_short_of_the_terminal"]
 
 
 def test_camera_read_hangs_the_motor_watchdog_stops_the_wheels_within_200_ms() -> None:
@@ -135,7 +171,9 @@ def test_camera_read_hangs_the_motor_watchdog_stops_the_wheels_within_200_ms() -
 def test_camera_dropout_brief_the_robot_stops_then_goes_on_and_delivers() -> None:
     outcome = FAULTS["camera_dropout_brief"]()
     assert outcome.outcome == "recovered", outcome
-    assert_all_checks(outcome, "wheels_off_within_200ms", "placed_once_in_its_area")
+    assert_all_checks(
+        outcome, "wheels_off_within_200ms", "wheels_off_while_no_frames", "placed_once_in_its_area"
+    )
 
 
 # --- the tape ---------------------------------------------------------------------------------

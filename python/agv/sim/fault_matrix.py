@@ -28,6 +28,7 @@ from agv.hardware.sim import SimArm, SimClock
 from agv.mission.job import JobResult, MissionRunner, TickRecord
 from agv.mission.run import build_sim_runner
 from agv.mission.states import MissionState, Transition
+from agv.mission.ticks import WheelCommand
 from agv.sim.cell_map import CellMap, default_map_path, parse_map
 from agv.sim.config import DriveConfig, OnboardEffects, SimConfig
 from agv.sim.drop_areas import DropAreaTruth
@@ -50,6 +51,7 @@ WORLD_SEED = 3
 NO_EDGE_URL = "http://127.0.0.1:9"  # never asked: the stand-in answers
 FAULT_AFTER_S = 2.0  # faults mid-drive strike this long after the line following starts
 STOP_WITHIN_S = 0.2  # the wheels must be off this soon after the camera stops (sim time)
+MOVING_MM_S = 5.0  # a camera fault must strike a robot moving at least this fast (truth)
 GAP_PATH = "- {points: [S, J1]}"  # the default map's first stretch (560 mm, the source's)
 
 
@@ -297,10 +299,13 @@ def unreachable_drop_point(
 
 # --- the onboard camera -----------------------------------------------------------------------
 class CameraFault:
-    """Wraps the runner's frame source: from `after_s` after the mission enters `state` (by
-    default: FAULT_AFTER_S into the line following), frames stop (None) for `stop_s`
-    (math.inf: for good), or the read hangs for `hang_s` and fails. Records from the world's
-    truth when the wheel commands went to zero after the first read that got nothing."""
+    """Wraps the runner's frame source: from `after_s` after the mission first enters `state`
+    (whose reason contains `reason_has`; by default FAULT_AFTER_S into the line following) the
+    camera delivers nothing (None) for `stop_s` (math.inf: for good), or its read hangs for
+    `hang_s` and fails. Measured from the world's truth: the fault's start in sim time (the
+    frames stop then, whether or not the mission reads one at that moment), the last frame
+    delivered before it, the first zero wheel command after it (the loop's stop at a tick, or
+    the watchdog's after a physics step) and what the robot was doing when it struck."""
 
     def __init__(
         self,
@@ -309,81 +314,189 @@ class CameraFault:
         hang_s: float = 0.0,
         state: MissionState = MissionState.FOLLOW,
         after_s: float = FAULT_AFTER_S,
+        reason_has: str = "",
     ) -> None:
         self.rig = rig
         self.stop_s = stop_s
         self.hang_s = hang_s
         self.after_s = after_s
-        self.strike_at_s: float | None = None
-        self.fault_s: float | None = None  # the first read that got nothing
-        self.last_frame_s: float | None = None
-        self.wheels_off_s: float | None = None
+        self.reason_has = reason_has
+        self.strike_at_s: float | None = None  # the fault's start: frames stop from here
+        self.struck = False  # the world's time reached strike_at_s
+        self.last_frame_s: float | None = None  # the last frame delivered before the strike
+        self.wheels_off_s: float | None = None  # the first zero command at or after the strike
+        self.wheels_on_again_s: float | None = None  # the first motion command after that
         self.speed_after_mm_s: float | None = None  # the true speed 0.4 s after the stop
+        self.at_strike: StrikeMoment | None = None
+        self._last_command: WheelCommand | None = None
         self._inner = rig.runner.frame_source
         rig.runner.frame_source = self.read
         rig.on_state(state, self._arm_fault)
+        rig.runner.tick_listeners.append(self._note_command)
         self._set_wheels = rig.world.set_wheels
         rig.world.set_wheels = self._record_wheels  # type: ignore[method-assign]
         rig.clock.after_step.append(self._watch)
 
     def _arm_fault(self, transition: Transition) -> None:
-        if self.strike_at_s is None:
+        if self.strike_at_s is None and self.reason_has in transition.reason:
             self.strike_at_s = transition.t_s + self.after_s
+
+    def _note_command(self, record: TickRecord) -> None:
+        self._last_command = record.command
+
+    def in_fault(self, t_s: float) -> bool:
+        """The camera delivers nothing at t_s."""
+        start_s = self.strike_at_s
+        return start_s is not None and start_s <= t_s < start_s + self.stop_s
 
     def read(self, t_s: float) -> Any:
         """The frame, or none while the fault lasts."""
-        if self.strike_at_s is not None and t_s >= self.strike_at_s:
-            if self.fault_s is None:
-                self.fault_s = t_s
+        if self.in_fault(t_s):
             if self.hang_s > 0.0:
                 self.rig.clock.sleep_until(t_s + self.hang_s)  # the loop is stuck in the read
                 raise HardwareError(f"camera read hung for {self.hang_s:g} s")
-            if t_s < self.fault_s + self.stop_s:
-                return None
+            return None
         frame = self._inner(t_s)
-        if self.fault_s is None:
+        if frame is not None and not self.struck:
             self.last_frame_s = t_s
         return frame
 
     def _record_wheels(self, left: float, right: float) -> None:
-        """The world's set_wheels, noting the world's time of the first zero command after
-        the fault (the loop's stop at a tick, or the watchdog's after a physics step)."""
+        """The world's set_wheels, noting the world's time of the first zero command at or
+        after the strike, and of the first motion command after that."""
         self._set_wheels(left, right)
-        if self.fault_s is not None and self.wheels_off_s is None and left == right == 0.0:
-            self.wheels_off_s = self.rig.world.time_s
+        start_s, t_s = self.strike_at_s, self.rig.world.time_s
+        if start_s is None or t_s < start_s:
+            return
+        if self.wheels_off_s is None:
+            if left == right == 0.0:
+                self.wheels_off_s = t_s
+        elif self.wheels_on_again_s is None and (left != 0.0 or right != 0.0):
+            self.wheels_on_again_s = t_s
 
     def _watch(self, t_s: float) -> None:
+        start_s = self.strike_at_s
+        if start_s is not None and not self.struck and t_s >= start_s:
+            self.struck = True
+            command = self._last_command
+            self.at_strike = StrikeMoment(
+                self.rig.runner.log.state,
+                max(abs(v) for v in self.rig.world.track_speeds_mm_s),
+                command is not None and command.look,
+                command is not None and command.left == command.right,
+            )
         off_s = self.wheels_off_s
         if off_s is not None and self.speed_after_mm_s is None and t_s >= off_s + 0.4:
             self.speed_after_mm_s = max(abs(v) for v in self.rig.world.track_speeds_mm_s)
 
     def delay_s(self) -> float:
-        """Simulated seconds from the fault to the wheels off (inf if they never went off)."""
-        if self.fault_s is None or self.wheels_off_s is None:
+        """Simulated seconds from the fault's start to the wheels off (inf if never)."""
+        if self.strike_at_s is None or self.wheels_off_s is None:
             return math.inf
-        return self.wheels_off_s - self.fault_s
+        return self.wheels_off_s - self.strike_at_s
+
+    def since_frame_s(self) -> float:
+        """Simulated seconds from the last frame delivered to the wheels off (inf if never)."""
+        if self.last_frame_s is None or self.wheels_off_s is None:
+            return math.inf
+        return self.wheels_off_s - self.last_frame_s
 
     def checks(self) -> dict[str, bool]:
-        """The fault struck, the wheels went off within STOP_WITHIN_S, the robot came to rest."""
+        """The fault struck a moving robot, the wheels went off within STOP_WITHIN_S of its
+        start and stayed off while it lasted, the robot came to rest."""
+        end_s = (self.strike_at_s or 0.0) + self.stop_s
+        on_again_s = self.wheels_on_again_s
         return {
-            "fault_struck_mid_drive": self.fault_s is not None,
+            "fault_struck_moving": self.at_strike is not None
+            and self.at_strike.speed_mm_s > MOVING_MM_S,
             "wheels_off_within_200ms": self.delay_s() <= STOP_WITHIN_S + 1e-9,
+            "wheels_off_while_no_frames": on_again_s is None or on_again_s >= end_s,
             # measured when the job went on past the stop (else the judge's rest checks hold)
             "at_rest_400ms_later": self.speed_after_mm_s is None or self.speed_after_mm_s < 2.0,
         }
 
     def note(self) -> str:
         """The measured stop, for the detail."""
-        return f"wheels off {1e3 * self.delay_s():.0f} ms after the camera stopped (sim time)"
+        moment = self.at_strike
+        where = "" if moment is None else f"struck {moment}; "
+        return (
+            f"{where}wheels off {1e3 * self.delay_s():.0f} ms after the camera stopped, "
+            f"{1e3 * self.since_frame_s():.0f} ms after its last frame (sim time)"
+        )
 
 
-def camera_frames_stop() -> FaultOutcome:
-    """Frames stop for good mid-drive: wheels off within 200 ms, then the job aborts."""
+@dataclasses.dataclass(frozen=True)
+class StrikeMoment:
+    """What the robot was doing when a camera fault struck (the world's truth, the last
+    command the loop sent)."""
+
+    state: MissionState
+    speed_mm_s: float  # the faster track's true speed
+    looking: bool  # the command wanted a frame (False: a blind phase)
+    straight: bool  # both tracks commanded alike (not steered by the line, not turning)
+
+    def __str__(self) -> str:
+        sight = "looking" if self.looking else "blind"
+        return f"in {self.state.value}, {sight}, at {self.speed_mm_s:.0f} mm/s"
+
+
+def frames_stop_checks(
+    fault: CameraFault, result: JobResult, state: MissionState, looking: bool
+) -> dict[str, bool]:
+    """The CameraFault's checks, that it struck the phase it names (`state`, a phase that
+    looks or a blind one), and that the job aborted for the camera."""
+    moment = fault.at_strike
+    phase = f"struck_in_{state.value}_{'looking' if looking else 'blind'}"
+    return {
+        **fault.checks(),
+        phase: moment is not None and moment.state == state and moment.looking == looking,
+        "aborted_for_no_frames": "no camera frame" in result.reason,
+    }
+
+
+def camera_frames_stop(
+    name: str = "camera_frames_stop",
+    state: MissionState = MissionState.FOLLOW,
+    after_s: float = FAULT_AFTER_S,
+    looking: bool = True,
+) -> FaultOutcome:
+    """Frames stop for good `after_s` into `state` (by default mid line following): wheels off
+    within 200 ms of the fault's start, then the job aborts holding the object."""
     rig = make_rig(SimWorld(None, seed=WORLD_SEED))
-    fault = CameraFault(rig)
+    fault = CameraFault(rig, state=state, after_s=after_s)
     result = rig.run_job()
-    checks = {**fault.checks(), "aborted_for_no_frames": "no camera frame" in result.reason}
-    return verdict("camera_frames_stop", rig, result, checks, fault.note())
+    checks = frames_stop_checks(fault, result, state, looking)
+    return verdict(name, rig, result, checks, fault.note())
+
+
+def camera_frames_stop_at_junction(after_s: float = 1.0) -> FaultOutcome:
+    """Frames stop for good while the robot drives blind onto the junction (the dead-reckoned
+    approach after the junction was seen: about 2.4 s that want no frame)."""
+    return camera_frames_stop(
+        "camera_frames_stop_at_junction", MissionState.JUNCTION, after_s, looking=False
+    )
+
+
+def camera_frames_stop_in_turn(after_s: float = 0.8) -> FaultOutcome:
+    """Frames stop for good in the blind part of the turn at the junction (before the line may
+    close it): the turn stops within 200 ms of the fault's start, and the job aborts."""
+    return camera_frames_stop(
+        "camera_frames_stop_in_turn", MissionState.TURN, after_s, looking=False
+    )
+
+
+def camera_frames_stop_at_terminal(after_s: float = 2.55) -> FaultOutcome:
+    """Frames stop for good on the last stretch before the terminal, driven straight on
+    (whatever lies beyond the tape end must not steer): stopped short of it, object held."""
+    rig = make_rig(SimWorld(None, seed=WORLD_SEED))
+    fault = CameraFault(rig, after_s=after_s, reason_has="after the turn")
+    result = rig.run_job()
+    checks = frames_stop_checks(fault, result, MissionState.FOLLOW, looking=True)
+    moment = fault.at_strike
+    states = [t.target for t in rig.runner.log.transitions]
+    checks["struck_driving_straight_to_the_end"] = moment is not None and moment.straight
+    checks["stopped_short_of_the_terminal"] = MissionState.TERMINAL not in states
+    return verdict("camera_frames_stop_at_terminal", rig, result, checks, fault.note())
 
 
 def camera_read_hangs(hang_s: float = 1.0) -> FaultOutcome:
@@ -397,16 +510,6 @@ def camera_read_hangs(hang_s: float = 1.0) -> FaultOutcome:
         "aborted_for_the_camera": "camera read hung" in result.reason,
     }
     return verdict("camera_read_hangs", rig, result, checks, fault.note())
-
-
-def camera_frames_stop_in_turn(after_s: float = 0.8) -> FaultOutcome:
-    """Frames stop for good during the turn at the junction: it stops within 200 ms of the
-    first frame it asks for and does not get, and the job aborts."""
-    rig = make_rig(SimWorld(None, seed=WORLD_SEED))
-    fault = CameraFault(rig, state=MissionState.TURN, after_s=after_s)
-    result = rig.run_job()
-    checks = {**fault.checks(), "aborted_for_no_frames": "no camera frame" in result.reason}
-    return verdict("camera_frames_stop_in_turn", rig, result, checks, fault.note())
 
 
 def camera_dropout_brief(stop_s: float = 0.5) -> FaultOutcome:
@@ -498,7 +601,9 @@ FAULTS: dict[str, Callable[..., FaultOutcome]] = {
         "edge_down_for_good": edge_down_for_good,
         "unreachable_drop_point": unreachable_drop_point,
         "camera_frames_stop": lambda cell=None: camera_frames_stop(),
+        "camera_frames_stop_at_junction": lambda cell=None: camera_frames_stop_at_junction(),
         "camera_frames_stop_in_turn": lambda cell=None: camera_frames_stop_in_turn(),
+        "camera_frames_stop_at_terminal": lambda cell=None: camera_frames_stop_at_terminal(),
         "camera_read_hangs": lambda cell=None: camera_read_hangs(),
         "camera_dropout_brief": lambda cell=None: camera_dropout_brief(),
         "tape_gap_short": lambda cell=None: tape_gap("tape_gap_short", 250.0, 40.0),
