@@ -292,6 +292,33 @@ def test_outage_proxy_resets_then_answers_503_then_relays(cell: EdgeCell) -> Non
         OutageProxy(cell.edge_url, -1.0)
 
 
+def test_outage_proxy_a_client_asking_late_still_meets_every_phase(cell: EdgeCell) -> None:
+    """A client slowed down (a loaded 2-core machine) asks first after both windows: it still
+    gets one reset, then one 503, then the relay; the windows alone decide once each phase was
+    seen. Before: its first ask went straight to the relay (the outage unseen: counts 0, 0)."""
+    clock = [0.0]
+    with OutageProxy(cell.edge_url, 1.0, 1.0, wall_s=lambda: clock[0]) as proxy:
+        url = proxy.start()
+        clock[0] = 5.0
+        with pytest.raises(requests.ConnectionError):
+            requests.get(f"{url}/healthz", timeout=2.0)
+        assert requests.get(f"{url}/healthz", timeout=2.0).status_code == 503
+        assert requests.get(f"{url}/healthz", timeout=5.0).status_code == 200
+        assert proxy.counts == {"reset": 1, "unavailable": 1, "relay": 1}
+    clock[0] = 0.0
+    with OutageProxy(cell.edge_url, 1.0, 0.0, wall_s=lambda: clock[0]) as proxy:
+        url = proxy.start()
+        clock[0] = 0.5
+        with pytest.raises(requests.ConnectionError):
+            requests.get(f"{url}/healthz", timeout=2.0)
+        clock[0] = 0.9
+        with pytest.raises(requests.ConnectionError):  # still inside the reset window
+            requests.get(f"{url}/healthz", timeout=2.0)
+        clock[0] = 1.0
+        assert requests.get(f"{url}/healthz", timeout=5.0).status_code == 200  # no 503 phase
+        assert proxy.counts == {"reset": 2, "unavailable": 0, "relay": 1}
+
+
 def test_run_all_runs_the_named_faults_in_order_and_reports_progress() -> None:
     names: list[str] = []
     outcomes = fault_matrix.run_all(names.append, names=["tape_gap_long", "camera_read_hangs"])

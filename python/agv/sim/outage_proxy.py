@@ -1,12 +1,13 @@
 """A loopback TCP front for a real server that is down for a while: it resets connections
 (the port refuses), then answers 503 (the server is up but not ready), then relays to the
-server. The outage runs on the wall clock, as a real server's restart would."""
+server. The outage runs on the wall clock, as a real server's restart would; each phase with
+a positive length also lasts until one connection has seen it, so a client slowed down on a
+loaded machine (asking later than the windows assume) still meets every phase."""
 
 from __future__ import annotations
 
 import contextlib
 import json
-import math
 import socket
 import struct
 import threading
@@ -26,9 +27,11 @@ RELAY_CHUNK_BYTES = 1 << 16
 
 
 class OutageProxy:
-    """Serves 127.0.0.1:<port>; for refuse_s after start() every connection is reset, for the
-    next unavailable_s every request gets a JSON 503, afterwards bytes are relayed to upstream.
-    `math.inf` keeps a phase for good; `recover()` ends the outage at once."""
+    """Serves 127.0.0.1:<port>; for refuse_s after start() every connection is reset, until
+    refuse_s + unavailable_s every request gets a JSON 503, afterwards bytes are relayed to
+    upstream. A phase of positive length is not over before one connection got it (the
+    first connection after its window then still gets it). `math.inf` keeps a phase for
+    good; `recover()` ends the outage at once."""
 
     def __init__(
         self,
@@ -73,15 +76,29 @@ class OutageProxy:
         self._recovered = True
 
     def phase(self) -> str:
-        """'reset', 'unavailable' or 'relay', by the time since start()."""
+        """'reset', 'unavailable' or 'relay': what the next connection gets, by the time since
+        start() and by which phases have been seen."""
+        with self._lock:
+            return self._phase()
+
+    def _phase(self) -> str:
         if self._recovered:
             return "relay"
         elapsed_s = self._wall_s() - self._started_s
-        if elapsed_s < self._refuse_s:
+        if self._refuse_s > 0.0 and (elapsed_s < self._refuse_s or self.counts["reset"] == 0):
             return "reset"
-        if math.isinf(self._unavailable_s) or elapsed_s < self._refuse_s + self._unavailable_s:
+        if self._unavailable_s > 0.0 and (
+            elapsed_s < self._refuse_s + self._unavailable_s or self.counts["unavailable"] == 0
+        ):
             return "unavailable"
         return "relay"
+
+    def _take_phase(self) -> str:
+        """The phase for a connection just accepted, counted (one step: the count decides)."""
+        with self._lock:
+            phase = self._phase()
+            self.counts[phase] += 1
+            return phase
 
     def close(self) -> None:
         """Stop listening (relays under way end with their connections)."""
@@ -105,9 +122,7 @@ class OutageProxy:
                 client, _ = listener.accept()
             except OSError:  # closed
                 return
-            phase = self.phase()
-            with self._lock:
-                self.counts[phase] += 1
+            phase = self._take_phase()
             if phase == "reset":
                 with contextlib.suppress(OSError):
                     _reset(client)
