@@ -11,8 +11,9 @@ from agv.mission.dead_reckoning import Pose
 
 @dataclass(frozen=True)
 class WheelCommand:
-    """Track commands in [-1, 1]; `look` says whether the next tick needs a camera frame
-    (blind phases skip the pipeline, and in the sim the rendering)."""
+    """Track commands in [-1, 1]; `look` says whether the next tick needs the camera's
+    observation (blind phases skip the pipeline; the loop still takes the newest frame every
+    tick, to know the camera is alive)."""
 
     left: float
     right: float
