@@ -57,6 +57,9 @@ class EdgeConfig:
     min_contrast: float = 0.35
     # service
     request_log_size: int = 50
+    # "": the log lives in memory, one per process; a path: a SQLite file that all the
+    # processes of one server share (gunicorn's config sets one per server run)
+    request_log_path: str = ""
     max_query_bytes: int = 2048  # a longer query string is refused (414) before anything runs
     # shared token: when set, every route but /healthz and /openapi.json needs
     # "Authorization: Bearer <token>" (or "X-API-Token: <token>"); never shown or logged

@@ -9,6 +9,9 @@ Everything can be overridden on the command line or by the EDGE_BIND / EDGE_WORK
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 from edge.gunicorn_errors import install_json_errors
 
@@ -29,6 +32,24 @@ os.environ.setdefault("EDGE_OPENCV_THREADS", "1")
 install_json_errors()
 
 MODEL_LOADED_LOG = "edge worker %s: app created, marker model loaded"
+REQUEST_LOG_ENV = "EDGE_REQUEST_LOG_PATH"
+_private_log_dir: Path | None = None  # made by on_starting, removed by on_exit
+
+
+def on_starting(server: object) -> None:
+    """Give the workers one request log to share (a private temporary SQLite file), unless
+    EDGE_REQUEST_LOG_PATH names one: /v1/requests then lists what every worker served."""
+    global _private_log_dir
+    if os.environ.get(REQUEST_LOG_ENV):
+        return
+    _private_log_dir = Path(tempfile.mkdtemp(prefix="edge-requests-"))  # mode 0700
+    os.environ[REQUEST_LOG_ENV] = str(_private_log_dir / "requests.sqlite3")  # workers inherit it
+
+
+def on_exit(server: object) -> None:
+    """Remove the temporary request log made by on_starting."""
+    if _private_log_dir is not None:
+        shutil.rmtree(_private_log_dir, ignore_errors=True)
 
 
 def post_worker_init(worker: object) -> None:

@@ -103,6 +103,13 @@ _REQUESTS = {
                     "error",
                     "timings_ms",
                 ],
+                "properties": {
+                    "worker_pid": {
+                        "type": "integer",
+                        "description": "the server process that served it: the log is shared "
+                        "by all the workers of one gunicorn server",
+                    }
+                },
             },
         }
     },

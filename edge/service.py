@@ -3,6 +3,7 @@ log; runs a whole request (acquire -> decode -> pipeline) and records it."""
 
 from __future__ import annotations
 
+import os
 import time
 import uuid
 from collections.abc import Callable, Iterable
@@ -20,7 +21,7 @@ from edge.config import EdgeConfig
 from edge.errors import EdgeError
 from edge.model import WEIGHTS_PATH, MarkerUNet, load_model
 from edge.pipeline import DeliveryResult, compute_delivery
-from edge.reqlog import RequestLog, RequestRecord
+from edge.reqlog import RequestRecord, open_request_log
 
 LOG_IMAGE_WIDTH_PX = 960
 
@@ -55,7 +56,7 @@ class EdgeService:
             if model is not None
             else load_model(Path(cfg.weights_path) if cfg.weights_path else WEIGHTS_PATH)
         )
-        self.log = RequestLog(cfg.request_log_size)
+        self.log = open_request_log(cfg.request_log_path, cfg.request_log_size)
 
     def camera_bytes(self, camera_url: str | None = None) -> Callable[[], bytes]:
         """A source that fetches one JPEG from the camera (the configured one by default)."""
@@ -106,6 +107,7 @@ class EdgeService:
         """Store the request's summary and a small copy of its image in the log."""
         summary: dict[str, Any] = {
             "request_id": rid,
+            "worker_pid": os.getpid(),  # which gunicorn worker served it (the log is shared)
             "time": datetime.now(UTC).isoformat(timespec="milliseconds"),
             "endpoint": endpoint,
             "query": {"destination": destination, "exclude": sorted(set(exclude))},

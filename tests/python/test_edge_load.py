@@ -10,10 +10,12 @@ from __future__ import annotations
 import json
 import socket
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pytest
+import requests
 
 from agv.sim.remote_scene import render_remote_scene
 from edge.gunicorn_errors import json_error_bytes
@@ -112,6 +114,30 @@ def test_the_apps_own_refusals_come_through_gunicorn(edge_server: Served) -> Non
         edge_server.url, b"GET /v1/delivery HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
     )
     assert (status, body["error"]["code"]) == (401, "unauthorized")
+
+
+def test_every_worker_lists_and_draws_every_request(edge_server: Served) -> None:
+    """The request log is shared by the workers: whichever worker answers /v1/requests lists the
+    requests of both, and draws any of them (the robot's dashboard fetches its own by id)."""
+    url = edge_server.url
+    with ThreadPoolExecutor(max_workers=4) as pool:  # concurrent, so both workers serve
+        answers = list(
+            pool.map(
+                lambda _: requests.get(url + "/v1/delivery", headers=AUTH, timeout=30), range(8)
+            )
+        )
+    assert [a.status_code for a in answers] == [200] * 8
+    ids = {a.json()["request_id"] for a in answers}
+    listings = [requests.get(url + "/v1/requests", headers=AUTH, timeout=10) for _ in range(6)]
+    for listing in listings:
+        held = {r["request_id"]: r for r in listing.json()["requests"]}
+        assert ids <= set(held)
+    pids = {held[i]["worker_pid"] for i in ids}
+    assert pids <= set(edge_server.worker_rss_mb()) and len(pids) == WORKERS
+    for rid in ids:
+        drawing = requests.get(f"{url}/v1/requests/{rid}/visualization", headers=AUTH, timeout=10)
+        assert drawing.status_code == 200, drawing.text
+        assert drawing.content.startswith(b"\x89PNG")
 
 
 def _auth() -> str:
