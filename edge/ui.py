@@ -10,6 +10,7 @@ from typing import Any
 from flask import Blueprint, Response, make_response, redirect, render_template, request, url_for
 
 from edge.acquire import redacted, shown_entry
+from edge.errors import EdgeError, ImageTooLargeError, UnauthorizedError
 from edge.model import WEIGHTS_PATH
 from edge.service import EdgeService
 from edge.web.delivery import service
@@ -67,10 +68,10 @@ def login() -> Response:
     if request.method == "GET":
         return make_response(render_template("login.html", wrong=False))
     if (request.content_length or 0) > MAX_LOGIN_BYTES:
-        return make_response(render_template("login.html", wrong=True), 413)
+        return _refused(ImageTooLargeError(f"a sign-in form is at most {MAX_LOGIN_BYTES} bytes"))
     presented = request.form.get("token", "").encode("utf-8", "replace")
     if not hmac.compare_digest(presented, token.encode("utf-8")):
-        return make_response(render_template("login.html", wrong=True), 401)
+        return _refused(UnauthorizedError("wrong token"))
     answer = redirect(url_for("ui.page"))
     answer.set_cookie(
         UI_COOKIE,
@@ -81,3 +82,10 @@ def login() -> Response:
         secure=request.is_secure,
     )
     return answer  # type: ignore[return-value]
+
+
+def _refused(error: EdgeError) -> Response:
+    """A refused sign-in: the form again for a browser, the JSON error for any other client."""
+    if any(kind == "text/html" for kind, _ in request.accept_mimetypes):
+        return make_response(render_template("login.html", wrong=True), error.status)
+    raise error

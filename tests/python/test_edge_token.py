@@ -199,13 +199,28 @@ def test_signing_in_sets_a_cookie_that_is_not_the_token_and_opens_page_and_api(e
 
 
 def test_a_wrong_sign_in_or_a_forged_cookie_opens_nothing(edge: str) -> None:
-    answer = requests.post(f"{edge}/ui/login", data={"token": WRONG}, timeout=10)
-    assert answer.status_code == 401 and "Wrong token" in answer.text
+    browser = {"Accept": "text/html,application/xhtml+xml,*/*;q=0.8"}
+    answer = requests.post(f"{edge}/ui/login", data={"token": WRONG}, headers=browser, timeout=10)
+    assert answer.status_code == 401 and "Wrong token" in answer.text  # the form again
+    assert answer.headers["Content-Type"].startswith("text/html")
     assert "Set-Cookie" not in answer.headers
     for forged in (ui_cookie_value(WRONG), TOKEN, ""):
         assert_401(requests.get(f"{edge}/v1/requests", cookies={UI_COOKIE: forged}, timeout=10))
+    too_big = requests.post(
+        f"{edge}/ui/login", data={"token": "x" * 5000}, headers=browser, timeout=10
+    )
+    assert too_big.status_code == 413 and "Set-Cookie" not in too_big.headers
+    assert too_big.headers["Content-Type"].startswith("text/html")
+
+
+def test_a_refused_sign_in_is_a_json_error_for_a_client_that_is_not_a_browser(edge: str) -> None:
+    wrong = requests.post(f"{edge}/ui/login", data={"token": WRONG}, timeout=10)  # Accept: */*
+    assert_401(wrong)
+    assert "Set-Cookie" not in wrong.headers and WRONG not in wrong.text
     too_big = requests.post(f"{edge}/ui/login", data={"token": "x" * 5000}, timeout=10)
     assert too_big.status_code == 413 and "Set-Cookie" not in too_big.headers
+    error = too_big.json()["error"]
+    assert error["code"] == "image_too_large" and "4096 bytes" in error["message"]
 
 
 def test_without_a_token_the_sign_in_page_leads_straight_to_the_page() -> None:
