@@ -152,6 +152,9 @@ def test_clicking_a_row_shows_its_drawing(stack: EdgeStack, page: PageAndErrors)
     assert p.evaluate("document.getElementById('view').naturalWidth") == drawing.shape[1] > 960
     assert p.get_attribute("tr.selected", "data-id") == chosen["request_id"]
     assert f"x {chosen['drop_point_mm']['x']:.2f} mm" in p.inner_text("#details")
+    logged = requests.get(stack.url + "/v1/requests", timeout=10).json()["requests"]
+    pid = next(r["worker_pid"] for r in logged if r["request_id"] == chosen["request_id"])
+    assert f"process {pid}" in p.inner_text("#details")  # which server process served it
     assert errors == []
 
 

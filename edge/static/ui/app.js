@@ -96,6 +96,7 @@ function detailRows(r) {
   const q = r.query || {};
   const rows = [
     ["request", r.request_id], ["time", r.time], ["endpoint", r.endpoint],
+    ["served by", r.worker_pid === undefined ? "–" : `process ${r.worker_pid}`],
     ["asked", `destination ${q.destination ?? "any"}` +
       (q.exclude && q.exclude.length ? `, exclude ${q.exclude.join(",")}` : "")],
     ["destination", r.destination === null ? "–" : `D${r.destination}`],
