@@ -4,10 +4,14 @@ It parses instruction packets (arm/scservo.py's format, Feetech's protocol manua
 memory table per servo, answers with real status packets and moves a servo to its goal at once.
 Faults for tests: muted servos, a reply filter that corrupts bytes, noise before replies,
 error bits in the status byte. Packets with a bad checksum are ignored, as real servos do.
+Half-duplex adapters: echo=True puts every written byte in the read buffer before the servos'
+reply (echo_filter corrupts it), late_arrival keeps bytes in flight past reset_input_buffer()
+until the host reads, and block_on_timeout makes a short read wait the timeout, as pyserial does.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable
 
 from arm.scservo import (
@@ -57,6 +61,7 @@ class FakeSerialPort:
         servo_ids: Iterable[int] = (1, 2, 3, 4, 5),
         endian: Endian = Endian.BIG,
         initial_count: int = 512,
+        echo: bool = False,
     ) -> None:
         self.servos = {sid: FakeServo(sid, endian, initial_count) for sid in servo_ids}
         self.timeout = 0.01
@@ -64,30 +69,44 @@ class FakeSerialPort:
         self.muted: set[int] = set()  # servos that never answer
         self.reply_filter: Callable[[bytes], bytes] | None = None  # applied to each reply
         self.noise_before_reply = b""
+        self.echo = echo  # every written byte is read back before the reply (TX tied to RX)
+        self.echo_filter: Callable[[bytes], bytes] | None = None  # applied to each write's echo
+        self.late_arrival = False  # bytes land only when the host reads (past a reset)
+        self.block_on_timeout = False  # a short read sleeps self.timeout first
+        self.short_reads = 0  # reads that returned fewer bytes than asked (host timeouts)
         self._incoming = bytearray()
+        self._in_flight = bytearray()  # sent to the host, not yet in its input buffer
         self._outgoing = bytearray()
 
     def write(self, data: bytes) -> int:
-        """Receive bytes from the host; complete packets are executed."""
+        """Receive bytes from the host (echoed first, if echo); complete packets are executed."""
+        if self.echo:
+            self._send_to_host(data if self.echo_filter is None else self.echo_filter(data))
         self._incoming += data
         while self._take_packet():
             pass
         return len(data)
 
     def read(self, size: int = 1) -> bytes:
-        """Up to size reply bytes (fewer means the host's read timed out)."""
+        """Up to size bytes for the host (fewer means the host's read timed out)."""
+        self._outgoing += self._in_flight
+        self._in_flight.clear()
         out = bytes(self._outgoing[:size])
         del self._outgoing[:size]
+        if len(out) < size:
+            self.short_reads += 1
+            if self.block_on_timeout:
+                time.sleep(self.timeout)
         return out
 
     def reset_input_buffer(self) -> None:
-        """Drop unread reply bytes."""
+        """Drop the bytes the host has received and not read (not those still in flight)."""
         self._outgoing.clear()
 
     @property
     def in_waiting(self) -> int:
-        """Reply bytes not read yet."""
-        return len(self._outgoing)
+        """Bytes for the host not read yet, in flight included."""
+        return len(self._outgoing) + len(self._in_flight)
 
     def position(self, servo_id: int) -> int:
         """A servo's present position, in counts."""
@@ -154,4 +173,10 @@ class FakeSerialPort:
         reply = HEADER + body + bytes([checksum(body)])
         if self.reply_filter is not None:
             reply = self.reply_filter(reply)
-        self._outgoing += self.noise_before_reply + reply
+        self._send_to_host(self.noise_before_reply + reply)
+
+    def _send_to_host(self, data: bytes) -> None:
+        if self.late_arrival:
+            self._in_flight += data
+        else:
+            self._outgoing += data

@@ -1,15 +1,20 @@
 """SCServo protocol byte for byte against the examples of Feetech's protocol manual (section 1.3,
 examples 1-7, as numbered by Feetech; the manual's examples use the STS little-endian order),
 the SCS (big-endian) variants derived by hand, the bus over the fake port, corrupt replies and
-timeouts, and the angle <-> count mapping."""
+timeouts, half-duplex echoes (echo=True and "auto"), and the angle <-> count mapping."""
 
 import math
+import time
+from collections.abc import Callable
 
 import pytest
 
 from arm.fake_serial import FakeSerialPort
 from arm.geometry import COUNTS_PER_RAD, ArmConfig, ServoChannel
 from arm.scservo import (
+    HEADER,
+    EchoError,
+    EchoSetting,
     Endian,
     PacketError,
     ScsBus,
@@ -19,6 +24,7 @@ from arm.scservo import (
     checksum,
     decode_status,
     encode_packet,
+    encode_word,
     ping_packet,
     position_params,
     read_packet,
@@ -214,6 +220,195 @@ def test_fake_ignores_a_packet_with_a_bad_checksum() -> None:
     port = FakeSerialPort()
     port.write(hexb("FF FF 01 02 01 FA"))
     assert port.in_waiting == 0 and port.packets == []
+
+
+# --- half-duplex echo ---------------------------------------------------------------------
+
+
+def status_bytes(servo_id: int, error: int, params: bytes = b"") -> bytes:
+    body = bytes([servo_id, len(params) + 2, error]) + params
+    return HEADER + body + bytes([checksum(body)])
+
+
+def test_a_status_packet_equals_its_instruction_only_when_error_is_the_code() -> None:
+    # The claim behind echo="auto" (arm/scservo.py): a PING answered with error bit 0, or a
+    # 2-byte READ answered with error bit 1 and the data 38 02, is byte for byte the request.
+    assert status_bytes(1, 0x01) == ping_packet(1) == hexb("FF FF 01 02 01 FB")
+    assert status_bytes(1, 0x02, hexb("38 02")) == read_packet(1, 0x38, 2)
+    assert status_bytes(1, 0x00) != ping_packet(1)
+    assert status_bytes(1, 0x00, hexb("38 02")) != read_packet(1, 0x38, 2)
+    # WRITE acks are 2 bytes shorter in LEN than any WRITE, READs of n != 2 differ in LEN.
+    for error in range(256):
+        assert status_bytes(1, error) != write_packet(1, 0x28, b"")
+        assert status_bytes(1, error, bytes(3)) != read_packet(1, 0x38, 3)
+
+
+@pytest.mark.parametrize("echo", ["auto", True])
+def test_echo_bus_ping_read_write_sync_write(echo: EchoSetting) -> None:
+    port = FakeSerialPort(echo=True)
+    bus = ScsBus(port, echo=echo)
+    assert bus.ping(3).error == 0
+    assert bus.echo_detected is True
+    bus.write_position(2, 700, time_ms=500)
+    assert bus.read_position(2) == 700
+    bus.sync_write_positions({1: 100, 3: 900}, speed=300)
+    assert port.in_waiting == 0  # the sync write's echo was read back
+    assert bus.read(3, 0x38, 2) == encode_word(900, Endian.BIG)
+    bus.reg_write_position(4, 300)
+    bus.action()
+    assert (port.position(1), port.position(3), port.position(4)) == (100, 900, 300)
+    assert port.packets == [
+        hexb("FF FF 03 02 01 F9"),
+        write_packet(2, 0x2A, position_params(700, 500, 0, Endian.BIG)),
+        hexb("FF FF 02 04 02 38 02 BD"),
+        sync_write_packet(
+            0x2A, {i: position_params(c, 0, 300, Endian.BIG) for i, c in {1: 100, 3: 900}.items()}
+        ),
+        read_packet(3, 0x38, 2),
+        write_packet(4, 0x2A, position_params(300, 0, 0, Endian.BIG), registered=True),
+        hexb("FF FF FE 02 05 FA"),
+    ]
+    assert port.in_waiting == 0 and port.short_reads == 0
+
+
+@pytest.mark.parametrize(("echo", "ping_first"), [("auto", False), ("auto", True), (True, False)])
+def test_sync_writes_with_late_echoes_then_a_read(echo: EchoSetting, ping_first: bool) -> None:
+    # late_arrival: each echo is still in flight when the next packet's reset_input_buffer()
+    # runs, so all of them reach the host ahead of the read's echo and reply.
+    port = FakeSerialPort(echo=True)
+    port.late_arrival = True
+    bus = ScsBus(port, echo=echo)
+    if ping_first:
+        bus.ping(1)
+    for count in (300, 400, 500):
+        bus.sync_write_positions({1: count, 2: 1023 - count})
+    assert bus.read_position(1) == 500
+    assert bus.read_position(2) == 523
+    assert port.in_waiting == 0 and bus.echo_detected is True
+
+
+def flip_byte(index: int) -> Callable[[bytes], bytes]:
+    return lambda data: data[:index] + bytes([data[index] ^ 0x01]) + data[index + 1 :]
+
+
+def test_corrupted_echo_raises_echo_error_naming_both() -> None:
+    port = FakeSerialPort(echo=True)
+    port.echo_filter = flip_byte(4)
+    with pytest.raises(EchoError, match="expected ff ff 01 02 01 fb, received ff ff 01 02 00 fb$"):
+        ScsBus(port, echo=True).ping(1)
+
+
+def test_corrupted_sync_write_echo_raises_after_auto_found_the_echo() -> None:
+    port = FakeSerialPort(echo=True)
+    bus = ScsBus(port)
+    bus.ping(1)
+    port.echo_filter = lambda data: data[:-1]
+    with pytest.raises(
+        EchoError, match=r"received ff ff fe .* \(timed out after 14 of 15 bytes\)"
+    ) as info:
+        bus.sync_write_positions({1: 100})
+    assert info.value.expected == sync_write_packet(
+        0x2A, {1: position_params(100, 0, 0, Endian.BIG)}
+    )
+
+
+def test_echo_true_on_a_bus_without_echo_names_what_came_instead() -> None:
+    port = FakeSerialPort()
+    with pytest.raises(EchoError, match="expected ff ff 01 02 01 fb, received ff ff 01 02 00 fc$"):
+        ScsBus(port, echo=True).ping(1)  # the answer, read as the echo
+    port.muted.add(1)
+    with pytest.raises(EchoError, match=r"received nothing \(timed out after 0 of 6 bytes\)"):
+        ScsBus(port, echo=True).ping(1)
+
+
+def test_auto_without_echo_learns_that_and_waits_for_nothing() -> None:
+    port = FakeSerialPort()
+    bus = ScsBus(port)
+    assert bus.echo_detected is None
+    bus.sync_write_positions({1: 100})
+    bus.action()
+    assert port.short_reads == 0  # broadcasts are not waited for
+    assert bus.read_position(1) == 100
+    assert bus.echo_detected is False
+    port.servos[1].error = 0x01  # the answer now equals the PING: no echo, so it is the answer
+    with pytest.raises(ServoStatusError, match="input voltage"):
+        bus.ping(1)
+
+
+def test_auto_before_detection_takes_an_answer_equal_to_the_ping_for_its_echo() -> None:
+    port = FakeSerialPort()
+    port.servos[1].error = 0x01
+    with pytest.raises(ServoTimeoutError, match="taken for its echo.*use echo=False"):
+        ScsBus(port).ping(1)
+    with pytest.raises(ServoStatusError, match="input voltage"):
+        ScsBus(port, echo=False).ping(1)
+
+
+def test_auto_with_echo_reads_an_answer_equal_to_the_ping_after_the_echo() -> None:
+    port = FakeSerialPort(echo=True)
+    port.servos[1].error = 0x01
+    bus = ScsBus(port)
+    with pytest.raises(ServoStatusError, match="input voltage"):
+        bus.ping(1)
+    assert bus.echo_detected is True
+
+
+def test_echo_false_reads_the_echo_as_the_reply() -> None:
+    # Today's reader, unchanged: the echo of a READ passes for a status packet whose error
+    # byte is the READ code 0x02, and the servo's real answer is left unread.
+    port = FakeSerialPort(echo=True)
+    with pytest.raises(ServoStatusError, match=r"servo 1 reports error 0x02 \(bit 1\)"):
+        ScsBus(port, echo=False).read_position(1)
+    assert port.read(8) == status_bytes(1, 0, encode_word(512, Endian.BIG))
+
+
+@pytest.mark.parametrize("echo", ["yes", 1, None])
+def test_bad_echo_settings_are_rejected(echo: object) -> None:
+    with pytest.raises(ValueError, match=f"echo = {echo!r} must be True, False or 'auto'"):
+        ScsBus(FakeSerialPort(), echo=echo)  # type: ignore[arg-type]
+
+
+TIMEOUT_S = 0.1
+MARGIN_S = 0.09  # less than one more timeout
+
+
+@pytest.mark.parametrize(
+    ("echo", "port_echo", "error"),
+    [
+        ("auto", True, ServoTimeoutError),
+        ("auto", False, ServoTimeoutError),
+        (True, True, ServoTimeoutError),
+        (True, False, EchoError),
+    ],
+)
+def test_a_silent_servo_costs_one_timeout(
+    echo: EchoSetting, port_echo: bool, error: type[Exception]
+) -> None:
+    port = FakeSerialPort(echo=port_echo)
+    port.timeout = TIMEOUT_S
+    port.block_on_timeout = True
+    port.muted.add(2)
+    bus = ScsBus(port, echo=echo)
+    start = time.monotonic()
+    with pytest.raises(error, match="servo 2|ff ff 02"):
+        bus.read_position(2)
+    elapsed = time.monotonic() - start
+    assert port.short_reads == 1
+    assert TIMEOUT_S <= elapsed < TIMEOUT_S + MARGIN_S
+
+
+@pytest.mark.parametrize("port_echo", [True, False])
+def test_auto_broadcasts_before_detection_do_not_wait(port_echo: bool) -> None:
+    port = FakeSerialPort(echo=port_echo)
+    port.timeout = TIMEOUT_S
+    port.block_on_timeout = True
+    bus = ScsBus(port)
+    start = time.monotonic()
+    for count in (100, 200, 300):
+        bus.sync_write_positions({1: count, 2: count})
+    assert time.monotonic() - start < MARGIN_S
+    assert port.short_reads == 0
+    assert bus.read_position(2) == 300
 
 
 # --- angles <-> counts ------------------------------------------------------------------------
