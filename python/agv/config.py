@@ -60,6 +60,11 @@ class ControlConfig:
     stale_frame_s: float = 0.1  # frames older than this are never acted upon
     snap_error_max: float = 0.04  # line this well centred: the track centre is on the tape
     snap_gain_per_tick: float = 0.05  # pull of the dead reckoning toward the tape per tick
+    # Curves (mission/curve_reference.py): the line centroid reads the tape this far ahead of the
+    # track centre, at this many mm across per unit of error (measured in the sim with the
+    # shipped camera and pipeline, test_mission_curve.py); 0 = no curve reference/feed-forward.
+    curve_lookahead_mm: float = 120.0
+    curve_lateral_mm_per_error: float = 90.0
     max_path_coverage: float = 0.6  # a darker ROI is glare fooling Otsu, not tape (tape: 0.2-0.35)
 
 

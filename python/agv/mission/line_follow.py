@@ -22,12 +22,27 @@ class LineFollower:
         self._gain = control.steer_gain_cmd
         self._limit = control.steer_limit_cmd
         self._top_speed_mm_s = vehicle.top_speed_mm_s
+        self._track_width_mm = vehicle.track_width_mm
 
-    def command(self, error: float, speed_mm_s: float, dt_s: float) -> WheelCommand:
-        """Track commands that steer toward the line (error > 0: the line is to the right)."""
-        u = self._gain * float(self._pid.update(error, dt_s))
+    def command(
+        self,
+        error: float,
+        speed_mm_s: float,
+        dt_s: float,
+        reference_error: float = 0.0,
+        curvature_per_mm: float = 0.0,
+    ) -> WheelCommand:
+        """Track commands that steer toward the line (error > 0: the line is to the right).
+
+        On a curve the PID acts on the error minus the one the tape itself shows from on it
+        (reference_error), and the turn rate the curve needs, speed x curvature, is fed forward.
+        """
+        u = self._gain * float(self._pid.update(error - reference_error, dt_s))
+        # tracks differing by b * curvature * track_width turn at speed x curvature (u = half)
+        base = speed_mm_s / self._top_speed_mm_s
+        u += 0.5 * base * curvature_per_mm * self._track_width_mm
         u = max(-self._limit, min(self._limit, u))
-        left, right = self._core.mix_wheels(speed_mm_s / self._top_speed_mm_s, u, 1.0)
+        left, right = self._core.mix_wheels(base, u, 1.0)
         return WheelCommand(float(left), float(right))
 
     def set_gains(self, kp: float, ki: float, kd: float) -> None:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from agv.config import AgvConfig
+from agv.mission.curve_reference import CurveReference
 from agv.mission.dead_reckoning import DeadReckoning
 from agv.mission.junction_debounce import Debouncer
 from agv.mission.line_follow import LineFollower
@@ -99,15 +100,16 @@ def follow_leg(ctx: DriveContext, leg: Leg) -> Behaviour:
         control.cruise_speed_mm_s,
         control.brake_decel_mm_s2,
     )
+    reference = curve_reference(ctx.config, leg)
     for step in leg.steps:
         if step.distance_mm < ctx.dr.travelled_mm - s_origin:
             continue
-        s_origin = yield from _to_junction(ctx, leg, step, s_origin, curve)
+        s_origin = yield from _to_junction(ctx, leg, step, s_origin, curve, reference)
         if step.action == Action.STRAIGHT:
             yield from _pass_straight(ctx, step, s_origin)
         else:
             s_origin = yield from _turn_at(ctx, step)
-    yield from _to_terminal(ctx, leg, s_origin, curve)
+    yield from _to_terminal(ctx, leg, s_origin, curve, reference)
     return None
 
 
@@ -132,21 +134,34 @@ def nearest_on_polyline(
     return float(nearest[0]), float(nearest[1]), math.atan2(float(d[i, 1]), float(d[i, 0]))
 
 
+def curve_reference(config: AgvConfig, leg: Leg) -> CurveReference | None:
+    """The leg's curve reference for the follower; None when control.curve_lookahead_mm is 0."""
+    c = config.control
+    if c.curve_lookahead_mm <= 0.0:
+        return None
+    return CurveReference(leg.polyline_mm, c.curve_lookahead_mm, c.curve_lateral_mm_per_error)
+
+
 class _Follow:
     """Per-tick line following with the line-lost counter and the stand for a silent camera.
 
     While the line stays centred the track centre is on the tape: the dead reckoning's
     position is pulled toward the leg's polyline (a known map line) a little every tick.
+    On a leg with curves the follower steers on the error the tape shows from on it (curve).
     """
 
-    def __init__(self, ctx: DriveContext, leg: Leg | None = None) -> None:
+    def __init__(
+        self, ctx: DriveContext, leg: Leg | None = None, curve: CurveReference | None = None
+    ) -> None:
         self.ctx = ctx
         self.leg = leg
+        self.curve = curve
         self.lost_frames = 0
         self.command: WheelCommand = STAND_AND_LOOK
 
-    def step(self, tick: TickInput, speed_mm_s: float) -> bool:
-        """Update self.command; False when the line has been lost long enough to search."""
+    def step(self, tick: TickInput, speed_mm_s: float, s_mm: float = 0.0) -> bool:
+        """Update self.command (s_mm: the arc position on the leg); False when the line has
+        been lost long enough to search."""
         obs = tick.observation
         control = self.ctx.config.control
         if obs is None:
@@ -166,7 +181,13 @@ class _Follow:
             self.command = self.ctx.follower.straight(control.creep_speed_mm_s)
             return self.lost_frames < self.ctx.config.line_lost.lost_frames
         self.lost_frames = 0
-        self.command = self.ctx.follower.command(float(obs.error), speed_mm_s, tick.dt_s)
+        reference, curvature = 0.0, 0.0
+        if self.curve is not None:
+            reference = self.curve.expected_error(s_mm)
+            curvature = self.curve.curvature_per_mm(s_mm)
+        self.command = self.ctx.follower.command(
+            float(obs.error), speed_mm_s, tick.dt_s, reference, curvature
+        )
         if self.leg is not None and abs(float(obs.error)) <= control.snap_error_max:
             pose = self.ctx.dr.pose
             x_mm, y_mm, heading_rad = nearest_on_polyline(
@@ -206,13 +227,18 @@ def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
 
 
 def _to_junction(
-    ctx: DriveContext, leg: Leg, step: RouteStep, s_origin: float, curve: CurveSpeedLimit
+    ctx: DriveContext,
+    leg: Leg,
+    step: RouteStep,
+    s_origin: float,
+    curve: CurveSpeedLimit,
+    reference: CurveReference | None,
 ) -> Behaviour:
     """Follow the line until the junction is confirmed (or passed by dead reckoning)."""
     cfg = ctx.config
     lookahead_mm = cfg.junction.lookahead_mm
     debounce = Debouncer(cfg.junction.debounce_frames)
-    follow = _Follow(ctx, leg)
+    follow = _Follow(ctx, leg, reference)
     first_seen_travelled_mm: float | None = None
     while True:
         tick: TickInput = yield follow.command
@@ -232,8 +258,9 @@ def _to_junction(
         if to_go_mm < lookahead_mm - cfg.junction.window_mm:
             ctx.change(MissionState.JUNCTION, f"{step.junction} not seen: acting on dead reckoning")
             return s_origin
-        speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, tick.travelled_mm - s_origin)
-        if not follow.step(tick, speed):
+        s_mm = tick.travelled_mm - s_origin
+        speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, s_mm)
+        if not follow.step(tick, speed, s_mm):
             yield from _recover_line(ctx, follow)
 
 
@@ -313,12 +340,18 @@ def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
     return ctx.dr.travelled_mm - step.distance_mm
 
 
-def _to_terminal(ctx: DriveContext, leg: Leg, s_origin: float, curve: CurveSpeedLimit) -> Behaviour:
+def _to_terminal(
+    ctx: DriveContext,
+    leg: Leg,
+    s_origin: float,
+    curve: CurveSpeedLimit,
+    reference: CurveReference | None,
+) -> Behaviour:
     """Follow to the end of the leg; stop when the ROI empties (debounced) near the tape end."""
     cfg = ctx.config
     lookahead_mm = cfg.junction.terminal_lookahead_mm
     debounce = Debouncer(cfg.junction.terminal_frames)
-    follow = _Follow(ctx, leg)
+    follow = _Follow(ctx, leg, reference)
     first_seen_travelled_mm: float | None = None
     first_seen_speed_mm_s = 0.0
     tape_coverage = 0.2  # running mean of what the tape alone covers, before the end's window
@@ -348,7 +381,8 @@ def _to_terminal(ctx: DriveContext, leg: Leg, s_origin: float, curve: CurveSpeed
             # the view: the dead reckoning, corrected at the last junction, says it ends here
             ctx.change(MissionState.TERMINAL, f"end of {leg.end} by dead reckoning (dark beyond)")
             break
-        speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, tick.travelled_mm - s_origin)
+        s_mm = tick.travelled_mm - s_origin
+        speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, s_mm)
         if to_go_mm - lookahead_mm < cfg.junction.window_mm / 2.0:
             speed = min(speed, cfg.control.terminal_speed_mm_s)
         dark_ahead = False
@@ -365,7 +399,7 @@ def _to_terminal(ctx: DriveContext, leg: Leg, s_origin: float, curve: CurveSpeed
             # drop area beyond it, whose centroid must not steer: straight on, blind, as over
             # the last few centimetres of the (straight) tape end anyway
             follow.command = ctx.follower.straight(min(speed, cfg.control.terminal_speed_mm_s))
-        elif not follow.step(tick, speed):
+        elif not follow.step(tick, speed, s_mm):
             if near:
                 continue
             yield from _recover_line(ctx, follow)
