@@ -1,6 +1,6 @@
 """A fake serial port with Feetech SCS/STS servos behind it, speaking the real protocol bytes.
 
-It parses instruction packets (arm/scservo.py's format, Feetech's protocol manual), keeps a
+It parses instruction packets (arm/scs_packets.py's format, Feetech's protocol manual), keeps a
 memory table per servo, answers with real status packets and moves a servo to its goal at once.
 Faults for tests: muted servos, a reply filter that corrupts bytes, noise before replies,
 error bits in the status byte. Packets with a bad checksum are ignored, as real servos do.
@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 
-from arm.scservo import (
+from arm.scs_packets import (
     BROADCAST_ID,
     HEADER,
     Endian,

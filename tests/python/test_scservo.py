@@ -9,6 +9,8 @@ from collections.abc import Callable
 
 import pytest
 
+import arm.scs_packets
+import arm.scservo
 from arm.fake_serial import FakeSerialPort
 from arm.geometry import COUNTS_PER_RAD, ArmConfig, ServoChannel
 from arm.scservo import (
@@ -102,6 +104,18 @@ def test_encoding_rejects_bad_values() -> None:
         position_params(65536, 0, 0, Endian.BIG)
     with pytest.raises(ValueError, match="one length"):
         sync_write_packet(0x2A, {1: b"\x00\x01", 2: b"\x00"})
+
+
+def test_scservo_re_exports_the_packet_module_as_the_same_objects() -> None:
+    assert len(arm.scs_packets.__all__) == 25
+    for name in arm.scs_packets.__all__:
+        assert getattr(arm.scservo, name) is getattr(arm.scs_packets, name), name
+    assert set(arm.scservo.__all__) - set(arm.scs_packets.__all__) == {
+        "EchoSetting",
+        "MAX_PENDING_ECHOES",
+        "ScsBus",
+        "SerialPort",
+    }
 
 
 # --- status packets that must be rejected -----------------------------------------------------
