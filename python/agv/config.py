@@ -109,6 +109,10 @@ class TurnConfig:
     reacquire_after_fraction: float = 0.75  # the line may close the turn after this much of it
     reacquire_within_rad: float = math.radians(25.0)  # ... and once turned to within this
     reacquire_error_max: float = 0.25  # |error| in [-1, 1] that counts as "on the line"
+    # the turn ends once the path shows at most this error (in [-1, 1]) still ahead in the turn's
+    # direction; near the axis the error is ~0.024 per degree of heading on a junction (sim), so
+    # the first sighting (reacquire_error_max) comes ~10 deg short and this ~1 deg short
+    centred_error_max: float = 0.03
     search_rate_rad_s: float = 0.4
     search_extra_rad: float = math.radians(45.0)
     settle_ticks: int = 4  # standing still before a turn, so the tracks' lag dies out

@@ -18,6 +18,16 @@ def on_line(observation: object, error_max: float) -> bool:
     return abs(float(observation.error)) <= error_max  # type: ignore[attr-defined]
 
 
+def centred(observation: object, direction: float, turn: TurnConfig) -> bool:
+    """The path is on the line and at most centred_error_max ahead in the turn's direction.
+
+    A path just past the axis counts too; one far past it (beyond reacquire_error_max) is
+    another line at the image's edge, not the branch."""
+    if not on_line(observation, turn.reacquire_error_max):
+        return False
+    return direction * float(observation.error) <= turn.centred_error_max  # type: ignore[attr-defined]
+
+
 def turn_to_line(
     angle_rad: float,
     turn: TurnConfig,
@@ -27,9 +37,11 @@ def turn_to_line(
     """Turn by angle_rad on a ruckig profile; the line closes the turn. Returns (closed, turned).
 
     From reacquire_after_fraction of the profile on, and once the dead reckoning (turned_rad())
-    has turned to within reacquire_within_rad of the angle, the first frame with the path near
-    the axis ends the turn. If the profile ends first, the turn goes on slowly for up to
-    search_extra_rad.
+    has turned to within reacquire_within_rad of the angle, the turn ends on the first frame
+    that shows the path centred: no more than centred_error_max still ahead in the turn's
+    direction (or already past the axis). The first sighting (|error| <= reacquire_error_max)
+    comes about 10 degrees early, since the camera looks ahead of the track centre.
+    If the profile ends first, the turn goes on slowly for up to search_extra_rad.
     `closed` is False when the line never came back (the caller stops safely). The camera's
     silence is the drive loop's to notice (MissionRunner.drive), blind or looking.
     """
@@ -47,7 +59,7 @@ def turn_to_line(
         if (
             fraction >= turn.reacquire_after_fraction
             and close_enough
-            and on_line(tick.observation, turn.reacquire_error_max)
+            and centred(tick.observation, direction, turn)
         ):
             return True, done_rad
         look_from = turn.reacquire_after_fraction - 0.1
@@ -57,7 +69,7 @@ def turn_to_line(
     while extra_rad < turn.search_extra_rad:
         tick = yield command
         extra_rad += turn.search_rate_rad_s * tick.dt_s
-        if on_line(tick.observation, turn.reacquire_error_max):
+        if centred(tick.observation, direction, turn):
             return True, angle_rad + direction * extra_rad
     return False, angle_rad + direction * extra_rad
 
