@@ -87,6 +87,11 @@ class JunctionConfig:
 
     debounce_frames: int = 3
     window_mm: float = 80.0  # a detection counts only this close to where it is expected
+    # slip only makes the tracks cover less ground than commanded, so the dead reckoning runs
+    # ahead: the window's far edge grows by this fraction of the distance driven since the last
+    # map fix (0.3 covers 25 % slip: a fraction s of slip puts the junction s x driven late),
+    # capped so the window never reaches the next junction's (or the leg end's) own window
+    slip_allowance: float = 0.3
     # Measured in the sim with the shipped camera and pipeline (test_mission_calibration.py):
     # the branch's exit first shows 155 mm before the junction and is gone 90 mm before it;
     # the ROI empties when the tape end is 89.75 mm ahead of the track centre.
@@ -97,6 +102,12 @@ class JunctionConfig:
     dark_ahead_factor: float = 1.3  # near a terminal, more dark than the tape had: drop area
     terminal_blind_mm: float = 30.0  # the last stretch before the stop is driven blind
     dr_stop_margin_mm: float = 4.0  # no terminal this far past its place: stop by dead reckoning
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.slip_allowance) and 0.0 <= self.slip_allowance < 1.0):
+            raise ConfigError(
+                f"junction.slip_allowance={self.slip_allowance} must be a fraction in [0, 1)"
+            )
 
 
 @dataclass

@@ -197,7 +197,6 @@ def test_tape_gap_long_search_then_safe_stop_holding_the_object() -> None:
 @pytest.mark.parametrize(
     "name",
     [
-        "wheel_slip",
         "wheel_slip_moderate",
         "lighting_dim",
         "lighting_glare",
@@ -213,6 +212,21 @@ def test_slip_and_lighting_end_delivered_or_safely_stopped(name: str) -> None:
         assert outcome.checks["placed_once_in_its_area"]
     else:
         assert outcome.checks["nothing_placed"] and outcome.checks["object_still_held"]
+
+
+def test_wheel_slip_finds_j1_late_places_the_object_then_stops_on_the_u_turn() -> None:
+    """25 % slip: J1 shows ~135 mm later than the dead reckoning says, inside the window
+    widened by junction.slip_allowance (before: the +-80 mm window closed first, the robot
+    turned 141 mm short of J1 and aborted holding the object). The grip learnt at J1 puts the
+    object in its area; the U-turn back then stops safely: turns in place run on commanded
+    angle, so 25 % slip leaves the 180 deg turn ~15 deg short of the line."""
+    outcome = FAULTS["wheel_slip"]()
+    assert outcome.outcome == "safe_stop", outcome
+    assert_all_checks(
+        outcome, "placed_once_in_its_area", "gripper_empty",
+        "wheels_commanded_off", "robot_still", "tracks_at_rest",
+    )  # fmt: skip
+    assert "U-turn" in outcome.detail and "did not find the line again" in outcome.detail
 
 
 # --- the judge must be able to say "failed" ---------------------------------------------------

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agv import _core
-from agv.config import AgvConfig
+from agv.config import AgvConfig, apply_overrides
 from agv.mission.job import JobResult
 from agv.mission.route_runner import follow_leg, turned_since
 from agv.mission.run import build_sim_runner
@@ -223,3 +223,26 @@ def test_a_healthy_blind_phase_reads_every_frame_and_ends_normally() -> None:
     ctx = runner.context(1)
     outcome = runner.drive(ctx, blind_straight(runner, 60), JobResult(index=1, started_s=0.0))
     assert outcome == "done" and len(reads) == 60  # 60 commands: 60 ticks, each with a read
+
+
+def test_heavy_slip_j1_is_seen_late_inside_the_widened_window() -> None:
+    """25 % slip: the dead reckoning runs ~135 mm ahead at J1's first sight (the old +-80 mm
+    window closed first and the robot turned short of J1, where there is no branch)."""
+    slip = DriveConfig(slip=0.25, speed_noise=0.02, yaw_noise_rad_s=0.01)
+    world = SimWorld(None, seed=4, config=SimConfig(drive=slip))
+    runner, _ = drive_leg(world, AgvConfig(), destination=1)
+    reasons = [(t.target, t.reason) for t in runner.log.transitions]
+    assert (MissionState.JUNCTION, "J1 seen, action right") in reasons
+    assert (MissionState.FOLLOW, "line re-acquired after the turn at J1") in reasons
+    assert reasons[-1][0] == MissionState.TERMINAL
+    assert runner.dr.grip == pytest.approx(0.8)  # learnt at J1 (0.75 true), clamped at grip_min
+    assert world.pose.x_mm == pytest.approx(140.0, abs=4.0)  # on the branch to T1
+
+
+def test_heavy_slip_with_the_old_window_acts_on_dead_reckoning_and_aborts() -> None:
+    slip = DriveConfig(slip=0.25, speed_noise=0.02, yaw_noise_rad_s=0.01)
+    world = SimWorld(None, seed=4, config=SimConfig(drive=slip))
+    old = apply_overrides(AgvConfig(), ["junction.slip_allowance=0"])
+    with pytest.raises(MissionAbortError, match="turn at J1 did not find the branch line"):
+        drive_leg(world, old, destination=1)
+    assert world.pose.x_mm < 140.0 - 100.0  # turned well short of J1

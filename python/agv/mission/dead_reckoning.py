@@ -11,6 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+# one landmark-to-landmark stretch (>= 200 mm) measures the grip only roughly: with the nominal
+# 5 % slip and light changes single measurements stray by up to ~0.1 (mission bench: a jump
+# of 0.1 taken whole made the placement max 5.0 -> 7.9 mm); over 0.2 the grip itself changed
+GRIP_JUMP = 0.2
+
 
 @dataclass
 class Pose:
@@ -62,13 +67,23 @@ class DeadReckoning:
         return 0.5 * (self._left_mm_s + self._right_mm_s) * self.grip
 
     def learn_grip(
-        self, map_mm: float, driven_mm: float, weight: float, limits: tuple[float, float]
+        self,
+        map_mm: float,
+        driven_mm: float,
+        weight: float,
+        limits: tuple[float, float],
+        jump: float = GRIP_JUMP,
     ) -> None:
-        """Update the grip from a stretch of known true length (map) and estimate (driven)."""
+        """Update the grip from a stretch of known true length (map) and estimate (driven).
+
+        A running mean (`weight` per stretch) smooths the measurement's noise; a measurement
+        more than `jump` from the estimate means the grip itself changed (another floor, a
+        slipping track), and is taken whole."""
         if driven_mm <= 0.0:
             return
         measured = self.grip * map_mm / driven_mm
-        self.grip += weight * (measured - self.grip)
+        gain = 1.0 if abs(measured - self.grip) > jump else weight
+        self.grip += gain * (measured - self.grip)
         self.grip = min(max(self.grip, limits[0]), limits[1])
 
 

@@ -1,4 +1,6 @@
-"""Junction detection debounced over frames: a class must persist before it is believed."""
+"""Junction detection debounced over frames: a class must persist before it is believed; and
+how far the dead-reckoning window's far edge grows with slip (slip only ever shortens the
+ground the tracks cover, so the dead reckoning can only run ahead of the truth)."""
 
 from __future__ import annotations
 
@@ -32,3 +34,15 @@ class Debouncer:
     def count(self) -> int:
         """Consecutive frames the condition has held."""
         return self._count
+
+
+def slip_extra_mm(driven_since_fix_mm: float, slip_allowance: float, room_mm: float) -> float:
+    """How much later than predicted (mm of dead-reckoned travel) a landmark may still show.
+
+    A slip fraction s makes the truth cover (1 - s) of what the dead reckoning drove since
+    its last map fix, so a landmark shows s x driven late; the allowance bounds s. room_mm
+    caps it so the widened window stops short of the next landmark's own window.
+    """
+    if slip_allowance < 0.0 or slip_allowance >= 1.0:
+        raise ValueError(f"slip_allowance {slip_allowance} must be in [0, 1)")
+    return max(0.0, min(slip_allowance * max(driven_since_fix_mm, 0.0), room_mm))

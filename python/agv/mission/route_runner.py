@@ -16,7 +16,7 @@ import numpy as np
 from agv.config import AgvConfig
 from agv.mission.curve_reference import CurveReference
 from agv.mission.dead_reckoning import DeadReckoning
-from agv.mission.junction_debounce import Debouncer
+from agv.mission.junction_debounce import Debouncer, slip_extra_mm
 from agv.mission.line_follow import LineFollower
 from agv.mission.speed_profile import CurveSpeedLimit, approach_speed_mm_s
 from agv.mission.states import MissionState, StateLog
@@ -240,10 +240,15 @@ def _to_junction(
     debounce = Debouncer(cfg.junction.debounce_frames)
     follow = _Follow(ctx, leg, reference)
     first_seen_travelled_mm: float | None = None
+    room_mm = slip_room_mm(cfg, leg, step)
     while True:
         tick: TickInput = yield follow.command
         to_go_mm = step.distance_mm - (tick.travelled_mm - s_origin)
-        in_window = abs(to_go_mm - lookahead_mm) <= cfg.junction.window_mm
+        extra_mm = slip_extra_mm(
+            tick.travelled_mm - ctx.fix_travelled_mm, cfg.junction.slip_allowance, room_mm
+        )
+        far_mm = cfg.junction.window_mm + extra_mm  # how far past the first sight it may come
+        in_window = -far_mm <= to_go_mm - lookahead_mm <= cfg.junction.window_mm
         seen = in_window and _junction_seen(tick.observation, step)
         if seen and first_seen_travelled_mm is None:
             first_seen_travelled_mm = tick.travelled_mm
@@ -255,13 +260,26 @@ def _to_junction(
             _correct_before(ctx, step, lookahead_mm - since_mm)
             ctx.change(MissionState.JUNCTION, f"{step.junction} seen, action {step.action.value}")
             return first_seen_travelled_mm - (step.distance_mm - lookahead_mm)
-        if to_go_mm < lookahead_mm - cfg.junction.window_mm:
+        if to_go_mm < lookahead_mm - far_mm:
             ctx.change(MissionState.JUNCTION, f"{step.junction} not seen: acting on dead reckoning")
             return s_origin
         s_mm = tick.travelled_mm - s_origin
         speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, s_mm)
         if not follow.step(tick, speed, s_mm):
             yield from _recover_line(ctx, follow)
+
+
+def slip_room_mm(cfg: AgvConfig, leg: Leg, step: RouteStep) -> float:
+    """How far step's window may grow past its far edge before it would reach the window of
+    the next landmark on the leg (the next junction's, or the terminal's near edge)."""
+    j = cfg.junction
+    later = [s.distance_mm for s in leg.steps if s.distance_mm > step.distance_mm]
+    if later:
+        next_start_mm = min(later) - j.lookahead_mm - j.window_mm
+    else:
+        next_start_mm = leg.length_mm - j.terminal_lookahead_mm - j.window_mm
+    far_edge_mm = step.distance_mm - j.lookahead_mm + j.window_mm
+    return max(0.0, next_start_mm - far_edge_mm)
 
 
 def _approach_speed(cfg: AgvConfig, to_go_mm: float, curve: CurveSpeedLimit, s_mm: float) -> float:
