@@ -1,8 +1,16 @@
 """Edge server: turns a remote-camera photo of the destinations into delivery information.
 
-`create_app()` builds the Flask app (see edge.web); `edge.pipeline.compute_delivery` is the
-computation itself; `python -m edge` runs the development server, `python -m edge.train` trains
-the marker model.
+Its parts, each importing only those above it in this list:
+
+- `edge.errors`, `edge.config`: the typed errors and the configuration, shared by all.
+- `edge.vision`: the image algorithms (no HTTP); `edge.vision.pipeline.compute_delivery` is the
+  computation itself.
+- `edge.serve`: the process: the service (model, configuration, request log), image
+  acquisition, gunicorn settings.
+- `edge.web`: the Flask layer; `create_app()` builds the app.
+- `edge.train`: `python -m edge.train` trains the marker model (`edge/unet_markers.pt`).
+
+`python -m edge` runs the development server.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Reliability benchmark (issue 7): the edge server under load, and the fault matrix.
 
 Load: the edge server runs as the README runs it in production (gunicorn with
-edge/gunicorn_conf.py, two workers) and fetches rendered remote-camera scenes from the camera
+edge/serve/gunicorn_conf.py, two workers) and fetches rendered remote-camera scenes from the camera
 server (file backend) on loopback. First the single-request median on the idle server, then
 8 clients for 60 s, each asking GET /v1/delivery at most once every --interval seconds (the
 target run: zero errors, p99 under 3x the single-request median), then optionally the same
@@ -32,10 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import requests
-
-from agv.sim.faulty_camera import FaultyCamera, faulty_camera
-from agv.sim.remote_scene import render_remote_scene
-from edge.loadgen import (
+from harness.loadgen import (
     LoadReport,
     Served,
     camera_command,
@@ -45,6 +42,9 @@ from edge.loadgen import (
     sequential_latency_ms,
     served,
 )
+
+from agv.sim.faulty_camera import FaultyCamera, faulty_camera
+from agv.sim.remote_scene import render_remote_scene
 
 SAFE_OUTCOMES = ("recovered", "safe_stop")
 # the edge server's camera timeouts in the camera-fault runs (s)
@@ -213,7 +213,7 @@ def measure(edge: Served, args: argparse.Namespace) -> dict[str, Any]:
 
 
 def model_loads(edge: Served) -> int:
-    """How often a worker loaded the model (one log line each, edge/gunicorn_conf.py)."""
+    """How often a worker loaded the model (one log line each, edge/serve/gunicorn_conf.py)."""
     return edge.log_text().count("marker model loaded")
 
 

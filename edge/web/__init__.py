@@ -1,4 +1,9 @@
-"""Flask application factory of the edge server (after Flask's tutorial app, flaskr)."""
+"""The edge server's HTTP layer: the Flask application factory (after Flask's tutorial app,
+flaskr), its blueprints (delivery, health, legacy, request log, the /ui page), the request guard,
+the JSON error handler, the OpenAPI document, and the page's templates and static files.
+
+It may import Flask, `edge.serve` and `edge.vision` (and `edge.errors`, `edge.config`).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ from typing import Any
 from flask import Flask
 
 from edge.config import EdgeConfig, load_config
-from edge.service import EdgeService
+from edge.serve.service import EdgeService
 
 CONFIG_FILE_NAME = "edge.yaml"
 
@@ -35,8 +40,7 @@ def create_app(test_config: dict[str, Any] | None = None) -> Flask:
     app.config.update({k: v for k, v in (test_config or {}).items() if k.isupper()})
     app.extensions["edge"] = EdgeService(cfg, (test_config or {}).get("model"))
 
-    from edge import ui
-    from edge.web import delivery, errors, guard, health, legacy, requests_log
+    from edge.web import delivery, errors, guard, health, legacy, requests_log, ui
 
     errors.init_app(app)
     guard.init_app(app)

@@ -9,8 +9,8 @@ import cv2
 from flask import Blueprint, Response, current_app, jsonify, request
 
 from edge.errors import BadParameterError, ImageTooLargeError
-from edge.service import LOG_IMAGE_WIDTH_PX, EdgeService, Outcome
-from edge.visualize import encode_png, render
+from edge.serve.service import LOG_IMAGE_WIDTH_PX, EdgeService, Outcome
+from edge.vision.visualize import encode_png, render
 from edge.web.errors import request_id
 from edge.web.params import int_list, optional_int
 
@@ -49,7 +49,7 @@ def _run(endpoint: str) -> Outcome:
     destination = optional_int(request.args, "destination")
     exclude = int_list(request.args, "exclude")
     svc = service()
-    from edge.pipeline import destinations_to_check
+    from edge.vision.pipeline import destinations_to_check
 
     destinations_to_check(svc.cfg, destination, exclude)  # 404 before any camera access
     if request.method == "POST":

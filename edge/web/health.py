@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from flask import Blueprint, Response, jsonify
 
-from edge.acquire import redacted
-from edge.openapi import openapi_document
+from edge.serve.acquire import redacted
 from edge.web.delivery import service
+from edge.web.openapi import openapi_document
 
 bp = Blueprint("health", __name__)
 

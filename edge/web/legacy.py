@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from flask import Blueprint, Response, jsonify, request
 
-from edge.acquire import legacy_camera_url
+from edge.serve.acquire import legacy_camera_url
 from edge.web.delivery import service
 from edge.web.errors import request_id
 from edge.web.params import required_int
@@ -21,7 +21,7 @@ def compute_delivery_information() -> Response:
     """{"xcoordinate", "ycoordinate", "radius-mm", "confidence"} for storageId=k (cell frame)."""
     storage = required_int(request.args, "storageId")
     svc = service()
-    from edge.pipeline import destinations_to_check
+    from edge.vision.pipeline import destinations_to_check
 
     destinations_to_check(svc.cfg, storage, ())
     hostname = request.args.get("cameraHostname", "")

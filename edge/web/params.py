@@ -6,7 +6,7 @@ import re
 from collections.abc import Mapping
 
 from edge.errors import BadParameterError
-from edge.openapi import INT_LIST_PATTERN
+from edge.web.openapi import INT_LIST_PATTERN
 
 INT_RE = re.compile(r"[+-]?[0-9]+")  # ASCII digits only (int() also takes "1_0", "٣")
 INT_LIST_RE = re.compile(INT_LIST_PATTERN)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from flask import Blueprint, Response, jsonify
 
 from edge.errors import EdgeError
-from edge.visualize import encode_png, render
+from edge.vision.visualize import encode_png, render
 from edge.web.delivery import service
 
 bp = Blueprint("requests_log", __name__, url_prefix="/v1/requests")

@@ -16,8 +16,8 @@ import numpy as np
 from shapely.geometry import Polygon
 from werkzeug.serving import make_server
 
-from edge.layout import layout_mm
-from edge.model import MarkerUNet, load_model
+from edge.vision.layout import layout_mm
+from edge.vision.model import MarkerUNet, load_model
 
 CANVAS_PX_PER_MM = 2.0
 ORIGIN_MM = np.array([-140.0, -140.0])  # canvas covers x in [-140, 1260], y in [-140, 420]

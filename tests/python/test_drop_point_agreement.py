@@ -1,5 +1,6 @@
 """The drop point has one definition and two implementations: the simulator's truth
-(agv.sim.drop_truth) and the edge server's (edge.droppoint). They must agree on the same shapes."""
+(agv.sim.drop_truth) and the edge server's (edge.vision.droppoint). They must agree on the same
+shapes."""
 
 import math
 
@@ -8,7 +9,7 @@ from shapely.geometry import Polygon, box
 
 from agv.sim.drop_areas import SHAPE_KINDS, lay_drop_area
 from agv.sim.drop_truth import clip_to_square, true_drop_point
-from edge.droppoint import drop_point
+from edge.vision.droppoint import drop_point
 
 SPACING_MM = 280.0
 

@@ -12,14 +12,6 @@ from edge_fixtures import camera_server, raw_server
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from edge.acquire import (
-    capture_url,
-    decode_image,
-    fetch_image,
-    image_header,
-    image_size,
-    legacy_camera_url,
-)
 from edge.config import EdgeConfig
 from edge.errors import (
     CameraImageTooLargeError,
@@ -28,6 +20,14 @@ from edge.errors import (
     CameraUnreachableError,
     ImageDecodeError,
     ImageTooLargeError,
+)
+from edge.serve.acquire import (
+    capture_url,
+    decode_image,
+    fetch_image,
+    image_header,
+    image_size,
+    legacy_camera_url,
 )
 
 CFG = EdgeConfig(

@@ -19,8 +19,8 @@ from openapi_spec_validator import validate
 from shapely.geometry import box
 
 from edge import create_app
-from edge.droppoint import drop_point
-from edge.openapi import openapi_document
+from edge.vision.droppoint import drop_point
+from edge.web.openapi import openapi_document
 
 
 @pytest.fixture(scope="module")

@@ -15,9 +15,9 @@ import requests
 
 from edge.__main__ import main as edge_main
 from edge.config import EdgeConfig, load_config
-from edge.model import load_model
-from edge.service import EdgeService
-from edge.train import evaluate, parse_args, train
+from edge.serve.service import EdgeService
+from edge.train.trainer import evaluate, parse_args, train
+from edge.vision.model import load_model
 
 
 def test_config_file_then_environment(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from shapely.affinity import rotate, translate
 from shapely.geometry import Point, Polygon, box
 
-from edge.droppoint import drop_point, inscribed_radius
+from edge.vision.droppoint import drop_point, inscribed_radius
 
 
 def test_rectangle_gives_its_middle_not_shapelys_arbitrary_point() -> None:

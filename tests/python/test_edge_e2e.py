@@ -20,8 +20,8 @@ from agv.edge_client import EdgeError as ClientEdgeError
 from agv.sim.remote_scene import RemoteScene, render_remote_scene
 from edge import create_app
 from edge.config import EdgeConfig
-from edge.markers import detect_markers
-from edge.pipeline import analyse_destination
+from edge.vision.markers import detect_markers
+from edge.vision.pipeline import analyse_destination
 
 
 class SceneSource:

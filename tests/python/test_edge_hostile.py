@@ -29,7 +29,7 @@ from PIL import Image
 
 from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from edge import create_app
-from edge.openapi import openapi_document
+from edge.web.openapi import openapi_document
 
 ERROR_SCHEMA = {
     "$ref": "#/components/schemas/Error",

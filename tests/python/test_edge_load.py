@@ -16,10 +16,7 @@ from typing import Any
 
 import pytest
 import requests
-
-from agv.sim.remote_scene import render_remote_scene
-from edge.gunicorn_errors import json_error_bytes
-from edge.loadgen import (
+from harness.loadgen import (
     Served,
     camera_command,
     free_port,
@@ -28,6 +25,9 @@ from edge.loadgen import (
     sequential_latency_ms,
     served,
 )
+
+from agv.sim.remote_scene import render_remote_scene
+from edge.serve.gunicorn_errors import json_error_bytes
 
 pytestmark = pytest.mark.slow
 WORKERS = 2

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from edge_fixtures import render_scene, shared_model
 
-from edge.candidates import heatmap_candidates
 from edge.config import EdgeConfig
 from edge.errors import MarkersNotFoundError
-from edge.heatmap import marker_heatmap, reduce_image
-from edge.layout import _project, fit_layout, layout_mm
-from edge.markers import detect_markers
-from edge.model import WEIGHTS_PATH
-from edge.saddle import refine_saddle, saddle_score
-from edge.train_data import load_master
+from edge.train.data import load_master
+from edge.vision.candidates import heatmap_candidates
+from edge.vision.heatmap import marker_heatmap, reduce_image
+from edge.vision.layout import _project, fit_layout, layout_mm
+from edge.vision.markers import detect_markers
+from edge.vision.model import WEIGHTS_PATH
+from edge.vision.saddle import refine_saddle, saddle_score
 
 CFG = EdgeConfig()
 

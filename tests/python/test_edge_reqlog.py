@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from edge.reqlog import (
+from edge.serve.reqlog import (
     MemoryRequestLog,
     RequestRecord,
     SharedRequestLog,

@@ -21,7 +21,7 @@ from schemathesis.config import SchemathesisConfig
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from edge import create_app
-from edge.openapi import openapi_document
+from edge.web.openapi import openapi_document
 
 pytestmark = pytest.mark.slow  # about 10 s: a few hundred requests, some run the whole pipeline
 TOKEN = "fuzz-token-3f9a"

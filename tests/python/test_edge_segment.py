@@ -9,13 +9,13 @@ from edge_fixtures import default_area, render_scene
 from shapely.geometry import Point, Polygon, box
 
 from edge.config import EdgeConfig
-from edge.droppoint import drop_point
 from edge.errors import AreaTooSmallError, NoDropAreaError, UnknownDestinationError
-from edge.lens import Lens
-from edge.markers import MarkerResult
-from edge.pipeline import analyse_destination, choose, destinations_to_check
-from edge.rectify import corner_indices, topview, topview_for, topview_px_to_mm
-from edge.segment import flatten_lighting, segment_area
+from edge.vision.droppoint import drop_point
+from edge.vision.lens import Lens
+from edge.vision.markers import MarkerResult
+from edge.vision.pipeline import analyse_destination, choose, destinations_to_check
+from edge.vision.rectify import corner_indices, topview, topview_for, topview_px_to_mm
+from edge.vision.segment import flatten_lighting, segment_area
 
 CFG = EdgeConfig()
 

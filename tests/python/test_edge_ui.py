@@ -13,8 +13,8 @@ from flask import Flask
 from flask.testing import FlaskClient
 
 from edge import create_app
-from edge.openapi import openapi_document
-from edge.ui import config_summary
+from edge.web.openapi import openapi_document
+from edge.web.ui import config_summary
 
 CAMERA_URL = "http://cam.example:8000"
 ALLOW_LIST = ["cam.example:8000", "10.0.0.5:8000"]

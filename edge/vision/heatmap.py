@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import torch
 
-from edge.model import MarkerUNet
+from edge.vision.model import MarkerUNet
 
 
 def reduce_image(image_bgr: np.ndarray, width_px: int) -> tuple[np.ndarray, float]:

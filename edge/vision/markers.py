@@ -9,14 +9,14 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from edge.candidates import heatmap_candidates
 from edge.config import EdgeConfig
 from edge.errors import MarkersNotFoundError
-from edge.heatmap import marker_heatmap, reduce_image
-from edge.layout import _project, fit_layout, layout_mm
-from edge.lens import Lens, fit_lens
-from edge.model import MarkerUNet
-from edge.saddle import refine_saddle
+from edge.vision.candidates import heatmap_candidates
+from edge.vision.heatmap import marker_heatmap, reduce_image
+from edge.vision.layout import _project, fit_layout, layout_mm
+from edge.vision.lens import Lens, fit_lens
+from edge.vision.model import MarkerUNet
+from edge.vision.saddle import refine_saddle
 
 MIN_SADDLE_SCORE = 0.15
 MIN_SNAP_SCORE = 0.6  # a recovered marker snaps only to a clear cross-hair (real ones score ~1)

@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-DATA_DIR = Path(__file__).with_name("data")
+DATA_DIR = Path(__file__).parents[1] / "data"
 
 
 @dataclass(frozen=True)

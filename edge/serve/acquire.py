@@ -8,13 +8,6 @@ from urllib.parse import urlsplit, urlunsplit
 import cv2
 import numpy as np
 
-from edge.bounded_http import (
-    Answer,
-    BodyIncompleteError,
-    BodyTooLargeError,
-    DeadlinePassedError,
-    bounded_get,
-)
 from edge.config import EdgeConfig
 from edge.errors import (
     CameraImageTooLargeError,
@@ -25,6 +18,13 @@ from edge.errors import (
     CameraUnreachableError,
     ImageDecodeError,
     ImageTooLargeError,
+)
+from edge.serve.bounded_http import (
+    Answer,
+    BodyIncompleteError,
+    BodyTooLargeError,
+    DeadlinePassedError,
+    bounded_get,
 )
 
 CAMERA_IMAGE_TYPES = frozenset({"image/jpeg", "image/jpg", "image/pjpeg", "image/png"})

@@ -10,7 +10,7 @@ from torch import nn
 
 from edge.errors import ModelLoadError
 
-WEIGHTS_PATH = Path(__file__).with_name("unet_markers.pt")
+WEIGHTS_PATH = Path(__file__).parents[1] / "unet_markers.pt"  # edge/unet_markers.pt
 DEFAULT_CHANNELS = (8, 16, 32, 64)
 
 

@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 
 from edge.config import EdgeConfig
-from edge.pipeline import DeliveryResult, DestinationResult
-from edge.rectify import corner_indices, local_mm_to_top_px, topview
+from edge.vision.pipeline import DeliveryResult, DestinationResult
+from edge.vision.rectify import corner_indices, local_mm_to_top_px, topview
 
 GREEN, ORANGE, RED, CYAN = (60, 200, 60), (0, 160, 255), (40, 40, 230), (230, 200, 0)
 

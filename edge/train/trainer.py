@@ -1,6 +1,6 @@
-"""`python -m edge.train`: train the marker U-Net from the master sample (the paper's recipe:
-random rectangles of random size and orientation, 256 x 256, 1024 train / 128 test) plus drawn
-markers, and write the shipped weights file and a metrics JSON."""
+"""Training of the marker U-Net (`python -m edge.train`) from the master sample (the paper's
+recipe: random rectangles of random size and orientation, 256 x 256, 1024 train / 128 test) plus
+drawn markers; writes the shipped weights file and a metrics JSON."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from edge.model import WEIGHTS_PATH, MarkerUNet, save_model
-from edge.train_data import Sample, build_dataset, folder_samples
+from edge.train.data import Sample, build_dataset, folder_samples
+from edge.vision.model import WEIGHTS_PATH, MarkerUNet, save_model
 
 
 def _to_tensors(samples: list[Sample]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -170,7 +170,3 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps(metrics, indent=2))
     print(f"wrote {args.out} and {metrics_path}", file=sys.stderr)
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

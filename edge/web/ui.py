@@ -9,10 +9,10 @@ from typing import Any
 
 from flask import Blueprint, Response, make_response, redirect, render_template, request, url_for
 
-from edge.acquire import redacted, shown_entry
 from edge.errors import EdgeError, ImageTooLargeError, UnauthorizedError
-from edge.model import WEIGHTS_PATH
-from edge.service import EdgeService
+from edge.serve.acquire import redacted, shown_entry
+from edge.serve.service import EdgeService
+from edge.vision.model import WEIGHTS_PATH
 from edge.web.delivery import service
 from edge.web.guard import UI_COOKIE, ui_cookie_value
 

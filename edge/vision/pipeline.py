@@ -9,14 +9,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from edge.confidence import confidence
 from edge.config import EdgeConfig
-from edge.droppoint import DropPoint, drop_point
 from edge.errors import AreaTooSmallError, NoDropAreaError, UnknownDestinationError
-from edge.markers import MarkerResult, detect_markers
-from edge.model import MarkerUNet
-from edge.rectify import TopView, corner_indices, topview, topview_for
-from edge.segment import AreaSegmentation, segment_area
+from edge.vision.confidence import confidence
+from edge.vision.droppoint import DropPoint, drop_point
+from edge.vision.markers import MarkerResult, detect_markers
+from edge.vision.model import MarkerUNet
+from edge.vision.rectify import TopView, corner_indices, topview, topview_for
+from edge.vision.segment import AreaSegmentation, segment_area
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """gunicorn settings of the edge server in production (README, "Edge server").
 
-    .venv/bin/gunicorn -c python:edge.gunicorn_conf 'edge:create_app()'
+    .venv/bin/gunicorn -c python:edge.serve.gunicorn_conf 'edge:create_app()'
 
 Each worker loads the model once (no preload: torch's thread pools do not survive a fork).
 Everything can be overridden on the command line or by the EDGE_BIND / EDGE_WORKERS variables.
@@ -13,7 +13,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from edge.gunicorn_errors import install_json_errors
+from edge.serve.gunicorn_errors import install_json_errors
 
 bind = os.environ.get("EDGE_BIND", "127.0.0.1:8080")  # loopback unless told otherwise
 workers = int(os.environ.get("EDGE_WORKERS", "2"))

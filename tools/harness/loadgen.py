@@ -28,7 +28,7 @@ import numpy as np
 import psutil
 import requests
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def free_port() -> int:
@@ -118,7 +118,7 @@ def gunicorn_command(port: int, workers: int) -> list[str]:
         "-m",
         "gunicorn",
         "-c",
-        "python:edge.gunicorn_conf",
+        "python:edge.serve.gunicorn_conf",
         "--bind",
         f"127.0.0.1:{port}",
         "--workers",

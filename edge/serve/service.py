@@ -16,12 +16,12 @@ import cv2
 import numpy as np
 import torch
 
-from edge.acquire import capture_url, decode_image, fetch_image
 from edge.config import EdgeConfig
 from edge.errors import EdgeError
-from edge.model import WEIGHTS_PATH, MarkerUNet, load_model
-from edge.pipeline import DeliveryResult, compute_delivery
-from edge.reqlog import RequestRecord, open_request_log
+from edge.serve.acquire import capture_url, decode_image, fetch_image
+from edge.serve.reqlog import RequestRecord, open_request_log
+from edge.vision.model import WEIGHTS_PATH, MarkerUNet, load_model
+from edge.vision.pipeline import DeliveryResult, compute_delivery
 
 LOG_IMAGE_WIDTH_PX = 960
 

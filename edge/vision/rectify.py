@@ -10,7 +10,7 @@ import numpy as np
 
 from edge.config import EdgeConfig
 from edge.errors import MarkersNotFoundError
-from edge.lens import Lens
+from edge.vision.lens import Lens
 
 
 def corner_indices(destination: int, columns: int = 5) -> tuple[int, int, int, int]:
