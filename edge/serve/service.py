@@ -28,13 +28,12 @@ LOG_IMAGE_WIDTH_PX = 960
 
 @dataclass
 class Outcome:
-    """A finished request: the result or the error, its id and its timings."""
+    """A request that succeeded: its result, its id, its timings and the image it used."""
 
     request_id: str
-    result: DeliveryResult | None
-    error: EdgeError | None
+    result: DeliveryResult
     timings_ms: dict[str, float]
-    image_full_bgr: np.ndarray | None
+    image_full_bgr: np.ndarray
 
 
 def new_request_id() -> str:
@@ -71,7 +70,8 @@ class EdgeService:
         request_id: str | None = None,
         endpoint: str = "/v1/delivery",
     ) -> Outcome:
-        """Acquire, decode and compute; never raises EdgeError (it is in the outcome)."""
+        """Acquire, decode and compute, and record the request in the log; a failed request is
+        recorded too, then its EdgeError is raised."""
         rid = request_id or new_request_id()
         timings: dict[str, float] = {}
         image = None
@@ -91,7 +91,10 @@ class EdgeService:
         timings["total_ms"] = (time.perf_counter() - t0) * 1e3
         timings = {k: round(v, 2) for k, v in timings.items()}
         self._record(rid, endpoint, destination, exclude, image, result, error, timings)
-        return Outcome(rid, result, error, timings, image)
+        if error is not None:
+            raise error
+        assert image is not None and result is not None  # no error: both were made
+        return Outcome(rid, result, timings, image)
 
     def _record(
         self,

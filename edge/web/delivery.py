@@ -26,7 +26,6 @@ def service() -> EdgeService:
 def delivery_json(outcome: Outcome) -> dict[str, Any]:
     """The 200 body of DESIGN.md section 5."""
     res = outcome.result
-    assert res is not None
     chosen = res.chosen.as_json()
     return {
         "destination": chosen["destination"],
@@ -45,7 +44,8 @@ def delivery_json(outcome: Outcome) -> dict[str, Any]:
 
 
 def _run(endpoint: str) -> Outcome:
-    """Parse the query, take the image (camera or body) and run the pipeline."""
+    """Parse the query, take the image (camera or body) and run the pipeline (raises the
+    request's EdgeError, answered by the app's error handler)."""
     destination = optional_int(request.args, "destination")
     exclude = int_list(request.args, "exclude")
     svc = service()
@@ -73,8 +73,6 @@ def _run(endpoint: str) -> Outcome:
 def delivery() -> Response:
     """Delivery information for the current camera image (GET) or an uploaded image (POST)."""
     outcome = _run("/v1/delivery")
-    if outcome.error is not None:
-        raise outcome.error
     return jsonify(delivery_json(outcome))
 
 
@@ -83,10 +81,7 @@ def visualization() -> Response:
     """The same computation drawn on the image (PNG); errors are JSON as everywhere (the failed
     request's drawing stays available at /v1/requests/<id>/visualization)."""
     outcome = _run("/v1/delivery/visualization")
-    if outcome.error is not None:
-        raise outcome.error
     full = outcome.image_full_bgr
-    assert full is not None  # a result is computed from an image
     record = service().log.get(outcome.request_id)
     small = record.image_small_bgr() if record is not None else None
     if record is None or small is None:  # dropped from the log by newer requests: resize again

@@ -29,9 +29,6 @@ def compute_delivery_information() -> Response:
     outcome = svc.run(
         svc.camera_bytes(url), storage, (), request_id(), "/AI_Service/compute_deliveryInformation"
     )
-    if outcome.error is not None:
-        raise outcome.error
-    assert outcome.result is not None
     chosen = outcome.result.chosen
     return jsonify(
         {
