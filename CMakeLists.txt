@@ -1,11 +1,18 @@
 cmake_minimum_required(VERSION 3.18)
-project(agv_core VERSION 0.1.0 LANGUAGES CXX)
+project(agv_core LANGUAGES CXX)
 
-# One version source: pyproject.toml -> SKBUILD_PROJECT_VERSION -> AGV_VERSION.
+# One version source, pyproject.toml: the wheel build gets it as SKBUILD_PROJECT_VERSION, the
+# plain-cmake build (ctest) reads the [project] table's `version = "..."` line itself.
 if(DEFINED SKBUILD_PROJECT_VERSION)
   set(AGV_VERSION "${SKBUILD_PROJECT_VERSION}")
 else()
-  set(AGV_VERSION "${PROJECT_VERSION}")
+  set(AGV_PYPROJECT "${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${AGV_PYPROJECT}")
+  file(STRINGS "${AGV_PYPROJECT}" agv_version_line REGEX "^version = \"[^\"]+\"" LIMIT_COUNT 1)
+  string(REGEX REPLACE "^version = \"([^\"]+)\".*" "\\1" AGV_VERSION "${agv_version_line}")
+  if(NOT AGV_VERSION)
+    message(FATAL_ERROR "no `version = \"...\"` line in ${AGV_PYPROJECT}")
+  endif()
 endif()
 
 option(AGV_BUILD_TESTS "Build the GoogleTest unit tests of the C++ core" ON)
@@ -33,10 +40,12 @@ add_library(agv_core STATIC
   cpp/src/line/line_overlay.cpp
   cpp/src/control/pid.cpp
   cpp/src/arm/arm_kinematics.cpp
+  cpp/src/version.cpp
 )
 target_include_directories(agv_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
 target_link_libraries(agv_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen)
 target_compile_options(agv_core PRIVATE -Wall -Wextra -O3)
+target_compile_definitions(agv_core PRIVATE AGV_VERSION="${AGV_VERSION}")
 
 if(AGV_BUILD_PYTHON AND DEFINED SKBUILD)
   find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
@@ -48,7 +57,6 @@ if(AGV_BUILD_PYTHON AND DEFINED SKBUILD)
     cpp/bindings/bind_arm.cpp
   )
   target_link_libraries(_core PRIVATE agv_core)
-  target_compile_definitions(_core PRIVATE AGV_VERSION="${AGV_VERSION}")
   install(TARGETS _core LIBRARY DESTINATION agv)
 endif()
 
@@ -60,9 +68,12 @@ if(AGV_BUILD_TESTS)
     tests/cpp/test_line_code_path.cpp
     tests/cpp/test_pid.cpp
     tests/cpp/test_arm_kinematics.cpp
+    tests/cpp/test_version.cpp
   )
   target_link_libraries(agv_core_tests PRIVATE agv_core GTest::gtest GTest::gtest_main)
   target_compile_options(agv_core_tests PRIVATE -Wall -Wextra)
+  target_compile_definitions(agv_core_tests PRIVATE
+    AGV_PYPROJECT_PATH="${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml")
   include(GoogleTest)
   gtest_discover_tests(agv_core_tests)
 endif()

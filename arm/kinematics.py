@@ -17,7 +17,7 @@ from agv import _core
 from arm.geometry import ArmGeometry
 
 Elbow = Literal["up", "down", "any"]
-_ELBOW = {"up": _core.ElbowMode.Up, "down": _core.ElbowMode.Down, "any": _core.ElbowMode.Any}
+_ELBOW = {"up": _core.ElbowMode.up, "down": _core.ElbowMode.down, "any": _core.ElbowMode.any}
 _JOINT_NAMES = ("yaw", "shoulder", "elbow")
 
 
@@ -98,10 +98,10 @@ class ArmKinematics:
         """Joint angles that put the gripping point at target_mm; raises UnreachableError."""
         target = _target(target_mm)
         result = self._core.inverse(target, _elbow(elbow))
-        if result.status == _core.IkStatus.Ok:
+        if result.status == _core.IkStatus.ok:
             q = result.joints
             return JointAngles(q.yaw_rad, q.shoulder_rad, q.elbow_rad)
-        if result.status == _core.IkStatus.OutOfReach:
+        if result.status == _core.IkStatus.out_of_reach:
             raise UnreachableError(target, result.miss_mm, "out of the links' reach")
         joint = _JOINT_NAMES[result.limiting_joint] if result.limiting_joint >= 0 else None
         reason = "outside the joint limits"

@@ -79,6 +79,7 @@ void bind_geometry(py::module_& m) {
 
   py::class_<ArmGeometry>(m, "ArmGeometry", "JETANK arm dimensions [mm] and joint limits [rad]")
       .def(py::init<>())
+      .def("validate", &agv::arm::validate, "Raises ValueError naming a bad dimension or limit.")
       .def_readwrite("upper_arm_mm", &ArmGeometry::upper_arm_mm)
       .def_readwrite("forearm_mm", &ArmGeometry::forearm_mm)
       .def_readwrite("gripper_offset_mm", &ArmGeometry::gripper_offset_mm)
@@ -101,16 +102,16 @@ void bind_ik_types(py::module_& m) {
       .def_readwrite("shoulder_rad", &JointAngles::shoulder_rad)
       .def_readwrite("elbow_rad", &JointAngles::elbow_rad);
 
-  py::enum_<ElbowMode>(m, "ElbowMode")
-      .value("Up", ElbowMode::Up)
-      .value("Down", ElbowMode::Down)
-      .value("Any", ElbowMode::Any);
+  py::enum_<ElbowMode>(m, "ElbowMode", "Which of the two planar IK solutions to use.")
+      .value("up", ElbowMode::up)
+      .value("down", ElbowMode::down)
+      .value("any", ElbowMode::any);
 
-  py::enum_<IkStatus>(m, "IkStatus")
-      .value("Ok", IkStatus::Ok)
-      .value("OutOfReach", IkStatus::OutOfReach)
-      .value("JointLimit", IkStatus::JointLimit)
-      .value("InvalidInput", IkStatus::InvalidInput);
+  py::enum_<IkStatus>(m, "IkStatus", "Outcome of an IK query.")
+      .value("ok", IkStatus::ok)
+      .value("out_of_reach", IkStatus::out_of_reach)
+      .value("joint_limit", IkStatus::joint_limit)
+      .value("invalid_input", IkStatus::invalid_input);
 
   py::class_<IkResult>(m, "IkResult")
       .def_readonly("status", &IkResult::status)
@@ -121,16 +122,12 @@ void bind_ik_types(py::module_& m) {
       .def_readonly("elbow", &IkResult::elbow);
 }
 
-// The ArmKinematics class; its constructor raises ValueError naming a bad geometry value.
+// The ArmKinematics class; its constructor's std::invalid_argument (a bad geometry value)
+// becomes ValueError.
 void bind_kinematics(py::module_& m) {
   py::class_<ArmKinematics>(m, "ArmKinematics",
                             "Analytic FK/IK of the JETANK arm (robot frame, mm, rad)")
-      .def(py::init([](const ArmGeometry& g) {
-             const std::string message = agv::arm::validate(g);
-             if (!message.empty()) throw py::value_error(message);
-             return ArmKinematics(g);
-           }),
-           "geometry"_a = ArmGeometry{})
+      .def(py::init<const ArmGeometry&>(), "geometry"_a = ArmGeometry{})
       // A copy: a reference would let kinematics.geometry.<field> = v skip the validation.
       .def_property_readonly(
           "geometry", [](const ArmKinematics& k) { return k.geometry(); },
@@ -148,15 +145,15 @@ void bind_kinematics(py::module_& m) {
             k.inverse(target_of(target), mode, r);
             return r;
           },
-          "target_mm"_a, "elbow"_a = ElbowMode::Any,
+          "target_mm"_a, "elbow"_a = ElbowMode::any,
           "Joint angles putting the gripping point at target_mm, as an IkResult "
-          "(status InvalidInput for a non-finite target).")
+          "(status invalid_input for a non-finite target).")
       .def(
           "reachable",
           [](const ArmKinematics& k, const py::object& target, ElbowMode mode) {
             return k.reachable(target_of(target), mode);
           },
-          "target_mm"_a, "elbow"_a = ElbowMode::Any,
+          "target_mm"_a, "elbow"_a = ElbowMode::any,
           "True when inverse() succeeds for the target and elbow mode.")
       .def(
           "distance_to_workspace_mm",
@@ -177,7 +174,7 @@ void bind_kinematics(py::module_& m) {
               out.emplace_back(run.min_mm, run.max_mm);
             return out;
           },
-          "y_mm"_a, "z_mm"_a, "elbow"_a = ElbowMode::Any,
+          "y_mm"_a, "z_mm"_a, "elbow"_a = ElbowMode::any,
           "Ascending (min_mm, max_mm) runs of robot-frame x where (x, y_mm, z_mm) is reachable.");
 }
 

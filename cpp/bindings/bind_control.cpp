@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <string>
 
 namespace py = pybind11;
 using namespace pybind11::literals;
@@ -23,12 +24,6 @@ void require_finite(const char* where, const char* name, double value) {
   throw py::value_error(s.str());
 }
 
-PidParameters checked(const PidParameters& p) {
-  const std::string message = agv::control::validate(p);
-  if (!message.empty()) throw py::value_error(message);
-  return p;
-}
-
 std::string repr(const PidParameters& p) {
   std::ostringstream s;
   s << "PidParameters(kp=" << p.kp << ", ki=" << p.ki << ", kd=" << p.kd
@@ -38,17 +33,27 @@ std::string repr(const PidParameters& p) {
   return s.str();
 }
 
-// PidParameters, PidStatus and PidOutput.
+// PidParameters, PidStatus and PidOutput; the keyword defaults are the C++ struct's.
 void bind_pid_types(py::module_& m) {
+  const PidParameters d{};
   py::class_<PidParameters>(m, "PidParameters", "PID parameters; gains are per nominal sample")
       .def(py::init([](double kp, double ki, double kd, double nominal_dt_s, double output_min,
                        double output_max, double integral_limit, bool derivative_on_measurement) {
-             return PidParameters{kp, ki, kd, nominal_dt_s, output_min, output_max, integral_limit,
-                                  derivative_on_measurement};
+             PidParameters p;
+             p.kp = kp;
+             p.ki = ki;
+             p.kd = kd;
+             p.nominal_dt_s = nominal_dt_s;
+             p.output_min = output_min;
+             p.output_max = output_max;
+             p.integral_limit = integral_limit;
+             p.derivative_on_measurement = derivative_on_measurement;
+             return p;
            }),
-           py::kw_only(), "kp"_a = 1.0, "ki"_a = 0.0, "kd"_a = 1.0, "nominal_dt_s"_a = 1.0 / 30.0,
-           "output_min"_a = -1.0, "output_max"_a = 1.0, "integral_limit"_a = 1.0,
-           "derivative_on_measurement"_a = false)
+           py::kw_only(), "kp"_a = d.kp, "ki"_a = d.ki, "kd"_a = d.kd,
+           "nominal_dt_s"_a = d.nominal_dt_s, "output_min"_a = d.output_min,
+           "output_max"_a = d.output_max, "integral_limit"_a = d.integral_limit,
+           "derivative_on_measurement"_a = d.derivative_on_measurement)
       .def_readwrite("kp", &PidParameters::kp)
       .def_readwrite("ki", &PidParameters::ki)
       .def_readwrite("kd", &PidParameters::kd)
@@ -57,12 +62,13 @@ void bind_pid_types(py::module_& m) {
       .def_readwrite("output_max", &PidParameters::output_max)
       .def_readwrite("integral_limit", &PidParameters::integral_limit)
       .def_readwrite("derivative_on_measurement", &PidParameters::derivative_on_measurement)
+      .def("validate", &agv::control::validate, "Raises ValueError naming a bad parameter.")
       .def("__repr__", &repr);
 
-  py::enum_<agv::control::PidStatus>(m, "PidStatus")
-      .value("Ok", agv::control::PidStatus::Ok)
-      .value("InvalidTimeStep", agv::control::PidStatus::InvalidTimeStep)
-      .value("InvalidInput", agv::control::PidStatus::InvalidInput);
+  py::enum_<agv::control::PidStatus>(m, "PidStatus", "Outcome of one Pid.update_measured cycle.")
+      .value("ok", agv::control::PidStatus::ok)
+      .value("invalid_time_step", agv::control::PidStatus::invalid_time_step)
+      .value("invalid_input", agv::control::PidStatus::invalid_input);
 
   py::class_<PidOutput>(m, "PidOutput", "One cycle's output and its terms")
       .def_readonly("output", &PidOutput::output)
@@ -72,11 +78,10 @@ void bind_pid_types(py::module_& m) {
       .def_readonly("saturated", &PidOutput::saturated);
 }
 
-// The Pid class; its constructor raises ValueError naming a bad parameter.
+// The Pid class; its constructor's std::invalid_argument (a bad parameter) becomes ValueError.
 void bind_pid(py::module_& m) {
   py::class_<Pid>(m, "Pid", "Discrete PID controller, time-step aware, with anti-windup")
-      .def(py::init([](const PidParameters& p) { return Pid(checked(p)); }),
-           "params"_a = PidParameters{})
+      .def(py::init<const PidParameters&>(), "params"_a = PidParameters{})
       .def(
           "update",
           [](Pid& pid, double error, double dt_s) {

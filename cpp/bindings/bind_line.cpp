@@ -77,9 +77,43 @@ std::string repr(const LineObservation& o) {
   return s.str();
 }
 
+// LineParams from keywords; the defaults are the C++ struct's (written once, in line_params.hpp).
 void bind_params(py::module_& m) {
+  const LineParams d{};
   py::class_<LineParams>(m, "LineParams", "Parameters of the line pipeline (units in names).")
-      .def(py::init<>())
+      .def(py::init([](int image_width_px, int image_height_px, int roi_x_px, int roi_y_px,
+                       int roi_width_px, int roi_height_px, int erode_iterations,
+                       int dilate_iterations, double min_coverage, double max_dark_fraction,
+                       double min_contrast, int exit_min_run_px, int max_path_width_px) {
+             LineParams p;
+             p.image_width_px = image_width_px;
+             p.image_height_px = image_height_px;
+             p.roi_x_px = roi_x_px;
+             p.roi_y_px = roi_y_px;
+             p.roi_width_px = roi_width_px;
+             p.roi_height_px = roi_height_px;
+             p.erode_iterations = erode_iterations;
+             p.dilate_iterations = dilate_iterations;
+             p.min_coverage = min_coverage;
+             p.max_dark_fraction = max_dark_fraction;
+             p.min_contrast = min_contrast;
+             p.exit_min_run_px = exit_min_run_px;
+             p.max_path_width_px = max_path_width_px;
+             return p;
+           }),
+           py::kw_only(), py::arg("image_width_px") = d.image_width_px,
+           py::arg("image_height_px") = d.image_height_px, py::arg("roi_x_px") = d.roi_x_px,
+           py::arg("roi_y_px") = d.roi_y_px, py::arg("roi_width_px") = d.roi_width_px,
+           py::arg("roi_height_px") = d.roi_height_px,
+           py::arg("erode_iterations") = d.erode_iterations,
+           py::arg("dilate_iterations") = d.dilate_iterations,
+           py::arg("min_coverage") = d.min_coverage,
+           py::arg("max_dark_fraction") = d.max_dark_fraction,
+           py::arg("min_contrast") = d.min_contrast,
+           py::arg("exit_min_run_px") = d.exit_min_run_px,
+           py::arg("max_path_width_px") = d.max_path_width_px,
+           "Any fields by keyword, the rest the demo's defaults; not validated here (validate(), "
+           "LinePipeline and process_reference do).")
       .def_readwrite("image_width_px", &LineParams::image_width_px)
       .def_readwrite("image_height_px", &LineParams::image_height_px)
       .def_readwrite("roi_x_px", &LineParams::roi_x_px)

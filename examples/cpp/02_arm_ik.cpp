@@ -6,18 +6,19 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
 
 namespace {
 
 const char* status_name(agv::arm::IkStatus status) {
   switch (status) {
-    case agv::arm::IkStatus::Ok:
+    case agv::arm::IkStatus::ok:
       return "ok";
-    case agv::arm::IkStatus::OutOfReach:
+    case agv::arm::IkStatus::out_of_reach:
       return "out of reach";
-    case agv::arm::IkStatus::JointLimit:
+    case agv::arm::IkStatus::joint_limit:
       return "joint limit";
-    case agv::arm::IkStatus::InvalidInput:
+    case agv::arm::IkStatus::invalid_input:
       return "invalid input";
   }
   return "?";
@@ -27,20 +28,14 @@ constexpr double kPi = 3.14159265358979323846;
 
 double degrees(double rad) { return rad * 180.0 / kPi; }
 
-}  // namespace
-
-int main() {
+// The example proper; the kinematics' constructor validates the geometry (std::invalid_argument).
+int run() {
   const agv::arm::ArmGeometry geometry;  // JETANK: 90 and 160 mm links
-  const std::string problem = agv::arm::validate(geometry);
-  if (!problem.empty()) {
-    std::fprintf(stderr, "bad geometry: %s\n", problem.c_str());
-    return 1;
-  }
   const agv::arm::ArmKinematics kinematics(geometry);
 
   const Eigen::Vector3d target_mm(200.0, 40.0, 20.0);  // ahead, a little left, near the floor
   agv::arm::IkResult ik;
-  if (kinematics.inverse(target_mm, agv::arm::ElbowMode::Up, ik) != agv::arm::IkStatus::Ok) {
+  if (kinematics.inverse(target_mm, agv::arm::ElbowMode::up, ik) != agv::arm::IkStatus::ok) {
     std::fprintf(stderr, "IK failed: %s\n", status_name(ik.status));
     return 1;
   }
@@ -55,13 +50,25 @@ int main() {
   const Eigen::Vector3d far_mm(600.0, 0.0, 20.0);  // beyond the 250 mm of the two links
   agv::arm::IkResult miss;
   const agv::arm::IkStatus far_status =
-      kinematics.inverse(far_mm, agv::arm::ElbowMode::Any, miss);
+      kinematics.inverse(far_mm, agv::arm::ElbowMode::any, miss);
   std::printf("IK of (%.1f, %.1f, %.1f) mm: %s, misses by %.1f mm\n", far_mm.x(), far_mm.y(),
               far_mm.z(), status_name(far_status), miss.miss_mm);
 
-  if (round_trip_mm > 0.1 || far_status != agv::arm::IkStatus::OutOfReach || miss.miss_mm <= 0.0) {
+  if (round_trip_mm > 0.1 || far_status != agv::arm::IkStatus::out_of_reach ||
+      miss.miss_mm <= 0.0) {
     std::fprintf(stderr, "unexpected kinematics result\n");
     return 1;
   }
   return 0;
+}
+
+}  // namespace
+
+int main() {
+  try {
+    return run();
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "bad geometry: %s\n", e.what());
+    return 1;
+  }
 }

@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <limits>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 using agv::arm::ArmGeometry;
 using agv::arm::ArmKinematics;
@@ -20,6 +22,16 @@ using Eigen::Vector3d;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+// The message validate() throws for g, or "" when g is valid.
+std::string problem(const ArmGeometry& g) {
+  try {
+    agv::arm::validate(g);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
 
 int property_count() {
   const char* env = std::getenv("AGV_PROPERTY_COUNT");
@@ -39,7 +51,7 @@ TEST(ArmKinematics, DefaultGeometryCitesWaveshareLinks) {
   const ArmGeometry g;
   EXPECT_EQ(g.upper_arm_mm, 90.0);
   EXPECT_EQ(g.forearm_mm, 160.0);
-  EXPECT_EQ(agv::arm::validate(g), "");
+  EXPECT_EQ(problem(g), "");
 }
 
 TEST(ArmKinematics, ForwardOfKnownPoses) {
@@ -70,12 +82,12 @@ TEST(ArmKinematics, InverseRecoversAKnownPose) {
   const ArmGeometry g;
   const ArmKinematics k(g);
   IkResult r;
-  ASSERT_EQ(k.inverse({g.base_x_mm + 160.0, 0.0, g.shoulder_height_mm + 90.0}, ElbowMode::Up, r),
-            IkStatus::Ok);
+  ASSERT_EQ(k.inverse({g.base_x_mm + 160.0, 0.0, g.shoulder_height_mm + 90.0}, ElbowMode::up, r),
+            IkStatus::ok);
   EXPECT_NEAR(r.joints.yaw_rad, 0.0, 1e-9);
   EXPECT_NEAR(r.joints.shoulder_rad, kPi / 2, 1e-9);
   EXPECT_NEAR(r.joints.elbow_rad, -kPi / 2, 1e-9);
-  EXPECT_EQ(r.elbow, ElbowMode::Up);
+  EXPECT_EQ(r.elbow, ElbowMode::up);
 }
 
 TEST(ArmKinematics, ElbowUpHasTheElbowAboveElbowDown) {
@@ -85,8 +97,8 @@ TEST(ArmKinematics, ElbowUpHasTheElbowAboveElbowDown) {
   const ArmKinematics k(g);
   const Vector3d target{g.base_x_mm + 180.0, 30.0, 60.0};
   IkResult up, down;
-  ASSERT_EQ(k.inverse(target, ElbowMode::Up, up), IkStatus::Ok);
-  ASSERT_EQ(k.inverse(target, ElbowMode::Down, down), IkStatus::Ok);
+  ASSERT_EQ(k.inverse(target, ElbowMode::up, up), IkStatus::ok);
+  ASSERT_EQ(k.inverse(target, ElbowMode::down, down), IkStatus::ok);
   EXPECT_LT(up.joints.elbow_rad, 0.0);
   EXPECT_GT(down.joints.elbow_rad, up.joints.elbow_rad);
   EXPECT_GT(std::sin(up.joints.shoulder_rad), std::sin(down.joints.shoulder_rad));
@@ -105,7 +117,7 @@ TEST(ArmKinematics, PropertyForwardOfInverseIsIdentityWithinLimits) {
   for (int i = 0; i < n; ++i) {
     const Vector3d p = k.forward(random_joints(rng, g));
     IkResult r;
-    ASSERT_EQ(k.inverse(p, ElbowMode::Any, r), IkStatus::Ok) << i << ": " << p.transpose();
+    ASSERT_EQ(k.inverse(p, ElbowMode::any, r), IkStatus::ok) << i << ": " << p.transpose();
     ASSERT_TRUE(k.within_limits(r.joints)) << i;
     ASSERT_LT((k.forward(r.joints) - p).norm(), 0.1) << i;
   }
@@ -138,7 +150,7 @@ TEST(ArmKinematics, PropertyMissIsTheDistanceToTheWorkspace) {
   for (int i = 0; i < 300; ++i) {
     const Vector3d p{box(rng), box(rng), box(rng)};
     IkResult r;
-    if (k.inverse(p, ElbowMode::Any, r) == IkStatus::Ok) {
+    if (k.inverse(p, ElbowMode::any, r) == IkStatus::ok) {
       ASSERT_LT((k.forward(r.joints) - p).norm(), 0.1);
       ASSERT_TRUE(k.within_limits(r.joints));
       ASSERT_EQ(k.distance_to_workspace_mm(p), 0.0);
@@ -159,8 +171,8 @@ TEST(ArmKinematics, TooFarTargetMissesByTheExcessDistance) {
   const ArmGeometry g;
   const ArmKinematics k(g);
   IkResult r;
-  EXPECT_EQ(k.inverse({g.base_x_mm + 300.0, 0.0, g.shoulder_height_mm}, ElbowMode::Any, r),
-            IkStatus::OutOfReach);
+  EXPECT_EQ(k.inverse({g.base_x_mm + 300.0, 0.0, g.shoulder_height_mm}, ElbowMode::any, r),
+            IkStatus::out_of_reach);
   EXPECT_NEAR(r.miss_mm, 50.0, 1e-3);
   EXPECT_FALSE(k.reachable({g.base_x_mm + 300.0, 0.0, g.shoulder_height_mm}));
 }
@@ -169,8 +181,8 @@ TEST(ArmKinematics, TooCloseTargetIsOutOfReach) {
   const ArmGeometry g;
   const ArmKinematics k(g);
   IkResult r;
-  EXPECT_EQ(k.inverse({g.base_x_mm + 10.0, 0.0, g.shoulder_height_mm}, ElbowMode::Any, r),
-            IkStatus::OutOfReach);
+  EXPECT_EQ(k.inverse({g.base_x_mm + 10.0, 0.0, g.shoulder_height_mm}, ElbowMode::any, r),
+            IkStatus::out_of_reach);
   EXPECT_GT(r.miss_mm, 50.0);  // the links cannot fold closer than 250 - ... : |160 - 90| = 70 mm
 }
 
@@ -182,7 +194,7 @@ TEST(ArmKinematics, YawLimitRejectsWithTheExcessAndTheMiss) {
   const Vector3d p{g.base_x_mm + 150.0 * std::cos(yaw), 150.0 * std::sin(yaw),
                    g.shoulder_height_mm - 50.0};
   IkResult r;
-  ASSERT_EQ(k.inverse(p, ElbowMode::Any, r), IkStatus::JointLimit);
+  ASSERT_EQ(k.inverse(p, ElbowMode::any, r), IkStatus::joint_limit);
   EXPECT_EQ(r.limiting_joint, 0);
   EXPECT_NEAR(r.limit_excess_rad, kPi / 6, 1e-9);
   // Nearest reachable point: in the half-plane at yaw 90 deg, 150 sin 30 = 75 mm away.
@@ -195,8 +207,8 @@ TEST(ArmKinematics, ElbowModeIsRespected) {
   const ArmKinematics k(g);
   const Vector3d target{g.base_x_mm + 180.0, 0.0, 60.0};
   IkResult r;
-  EXPECT_EQ(k.inverse(target, ElbowMode::Up, r), IkStatus::Ok);
-  EXPECT_EQ(k.inverse(target, ElbowMode::Down, r), IkStatus::JointLimit);
+  EXPECT_EQ(k.inverse(target, ElbowMode::up, r), IkStatus::ok);
+  EXPECT_EQ(k.inverse(target, ElbowMode::down, r), IkStatus::joint_limit);
   EXPECT_TRUE(r.limiting_joint == 1 || r.limiting_joint == 2) << r.limiting_joint;
   EXPECT_NEAR(r.miss_mm, 0.0, 1e-6);  // reachable, only not with this elbow
 }
@@ -204,19 +216,20 @@ TEST(ArmKinematics, ElbowModeIsRespected) {
 TEST(ArmKinematics, InvalidInputs) {
   const ArmKinematics k;
   IkResult r;
-  EXPECT_EQ(k.inverse({std::nan(""), 0.0, 0.0}, ElbowMode::Any, r), IkStatus::InvalidInput);
+  EXPECT_EQ(k.inverse({std::nan(""), 0.0, 0.0}, ElbowMode::any, r), IkStatus::invalid_input);
   ArmGeometry g;
   g.forearm_mm = -1.0;
-  EXPECT_NE(agv::arm::validate(g).find("forearm_mm = -1"), std::string::npos);
+  EXPECT_NE(problem(g).find("forearm_mm = -1"), std::string::npos);
   g = {};
   g.elbow = {1.0, 0.5};
-  EXPECT_NE(agv::arm::validate(g).find("elbow"), std::string::npos);
+  EXPECT_NE(problem(g).find("elbow"), std::string::npos);
   g = {};
   g.upper_arm_mm = 1e12;  // would overflow reach_intervals_x's scan count
-  EXPECT_NE(agv::arm::validate(g).find("upper_arm_mm = 1e+12"), std::string::npos);
+  EXPECT_NE(problem(g).find("upper_arm_mm = 1e+12"), std::string::npos);
   g = {};
   g.base_x_mm = -2e4;
-  EXPECT_NE(agv::arm::validate(g).find("base_x_mm = -20000"), std::string::npos);
+  EXPECT_NE(problem(g).find("base_x_mm = -20000"), std::string::npos);
+  EXPECT_THROW(ArmKinematics{g}, std::invalid_argument);  // construction validates
 }
 
 TEST(ArmKinematics, NaNJointsAreNeverWithinLimits) {
@@ -253,12 +266,12 @@ TEST(ArmKinematics, MissOfAHugeTargetIsFiniteAndRight) {
 TEST(ArmKinematics, JointLimitsBeyondATurnAreRefused) {
   ArmGeometry g;
   g.shoulder = {-1e300, 1e300};  // made every miss query take half a second
-  EXPECT_NE(agv::arm::validate(g).find("ArmGeometry.shoulder = [-1e+300, 1e+300] rad must be "
+  EXPECT_NE(problem(g).find("ArmGeometry.shoulder = [-1e+300, 1e+300] rad must be "
                                        "finite, within [-2 pi, 2 pi]"),
             std::string::npos)
-      << agv::arm::validate(g);
+      << problem(g);
   g.shoulder = {-2.0 * kPi, 2.0 * kPi};
-  EXPECT_EQ(agv::arm::validate(g), "");
+  EXPECT_EQ(problem(g), "");
 }
 
 TEST(ArmKinematics, ReachIntervalOnTheFloorHandComputed) {

@@ -7,6 +7,8 @@
 
 #include <cmath>
 #include <limits>
+#include <stdexcept>
+#include <string>
 
 using agv::control::mix_wheels;
 using agv::control::Pid;
@@ -26,6 +28,16 @@ PidParameters wide(PidParameters p = {}) {
 
 constexpr double kDt = 1.0 / 30.0;
 
+// The message validate() throws for p, or "" when p is valid.
+std::string problem(const PidParameters& p) {
+  try {
+    agv::control::validate(p);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
 }  // namespace
 
 TEST(Pid, DefaultsAreThePapersTuning) {
@@ -34,7 +46,7 @@ TEST(Pid, DefaultsAreThePapersTuning) {
   EXPECT_EQ(p.ki, 0.0);
   EXPECT_EQ(p.kd, 1.0);
   EXPECT_DOUBLE_EQ(p.nominal_dt_s, 1.0 / 30.0);
-  EXPECT_EQ(agv::control::validate(p), "");
+  EXPECT_EQ(problem(p), "");
 }
 
 TEST(Pid, StepResponseAtNominalRate) {
@@ -106,11 +118,11 @@ TEST(Pid, NoIntegrationWhileSaturatedInTheSameDirection) {
 TEST(Pid, OutputIsClamped) {
   Pid pid;
   PidOutput out;
-  EXPECT_EQ(pid.update(PidInput{3.0, 0.0, kDt}, out), PidStatus::Ok);
+  EXPECT_EQ(pid.update(PidInput{3.0, 0.0, kDt}, out), PidStatus::ok);
   EXPECT_DOUBLE_EQ(out.output, 1.0);
   EXPECT_TRUE(out.saturated);
   EXPECT_DOUBLE_EQ(out.p_term, 3.0);
-  EXPECT_EQ(pid.update(PidInput{-3.0, 0.0, kDt}, out), PidStatus::Ok);
+  EXPECT_EQ(pid.update(PidInput{-3.0, 0.0, kDt}, out), PidStatus::ok);
   EXPECT_DOUBLE_EQ(out.output, -1.0);
 }
 
@@ -123,14 +135,14 @@ TEST(Pid, BadTimeStepsStayFinite) {
   PidOutput out;
   for (double dt : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN(),
                     std::numeric_limits<double>::infinity()}) {
-    EXPECT_EQ(pid.update(PidInput{0.0, -0.7, dt}, out), PidStatus::InvalidTimeStep) << dt;
+    EXPECT_EQ(pid.update(PidInput{0.0, -0.7, dt}, out), PidStatus::invalid_time_step) << dt;
     EXPECT_TRUE(std::isfinite(out.output));
     EXPECT_DOUBLE_EQ(out.d_term, 0.0);
     EXPECT_DOUBLE_EQ(pid.integral(), integral);  // no integration over an unknown interval
   }
   // A tiny but valid step gives a huge derivative, which the limits contain.
   EXPECT_DOUBLE_EQ(pid.update(0.9, 1e-12), 10.0);
-  EXPECT_EQ(pid.update(PidInput{std::nan(""), 0.0, kDt}, out), PidStatus::InvalidInput);
+  EXPECT_EQ(pid.update(PidInput{std::nan(""), 0.0, kDt}, out), PidStatus::invalid_input);
   EXPECT_TRUE(std::isfinite(out.output));
 }
 
@@ -149,14 +161,14 @@ TEST(Pid, OverflowingTermsNeverSumToNaN) {
   p.kd = 1e308;
   Pid pid(p);
   PidOutput out;
-  EXPECT_EQ(pid.update(PidInput{1e308, 0.0, kDt}, out), PidStatus::Ok);
-  EXPECT_EQ(pid.update(PidInput{1e300, 0.0, kDt}, out), PidStatus::Ok);
+  EXPECT_EQ(pid.update(PidInput{1e308, 0.0, kDt}, out), PidStatus::ok);
+  EXPECT_EQ(pid.update(PidInput{1e300, 0.0, kDt}, out), PidStatus::ok);
   EXPECT_TRUE(std::isfinite(out.output) && std::isfinite(out.p_term) && std::isfinite(out.d_term));
   EXPECT_DOUBLE_EQ(out.output, 0.0);  // +DBL_MAX - DBL_MAX: the terms cancel
   // 1e308 - -1e308 overflows the error itself; with kp = 0, 0 x inf was NaN.
   p.kp = 0.0;
   Pid zero_kp(p);
-  EXPECT_EQ(zero_kp.update(PidInput{1e308, -1e308, kDt}, out), PidStatus::Ok);
+  EXPECT_EQ(zero_kp.update(PidInput{1e308, -1e308, kDt}, out), PidStatus::ok);
   EXPECT_TRUE(std::isfinite(out.output));
 }
 
@@ -204,13 +216,21 @@ TEST(Pid, ResetForgetsHistory) {
 TEST(Pid, ValidateNamesTheBadValue) {
   PidParameters p;
   p.kp = -1.0;
-  EXPECT_NE(agv::control::validate(p).find("kp = -1"), std::string::npos);
+  EXPECT_EQ(problem(p), "PidParameters.kp = -1 must be finite and >= 0");
   p = {};
   p.output_min = 2.0;
-  EXPECT_NE(agv::control::validate(p).find("output_min = 2"), std::string::npos);
+  EXPECT_NE(problem(p).find("output_min = 2"), std::string::npos);
   p = {};
   p.nominal_dt_s = 0.0;
-  EXPECT_NE(agv::control::validate(p).find("nominal_dt_s"), std::string::npos);
+  EXPECT_NE(problem(p).find("nominal_dt_s"), std::string::npos);
+}
+
+TEST(Pid, ConstructionValidatesTheParameters) {
+  PidParameters p;
+  p.integral_limit = std::nan("");
+  EXPECT_THROW(Pid{p}, std::invalid_argument);
+  p = {};
+  EXPECT_NO_THROW(Pid{p});
 }
 
 TEST(WheelMixer, MixesAndClamps) {

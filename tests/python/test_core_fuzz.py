@@ -24,8 +24,6 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from agv import _core
-from agv.control import make_pid
-from agv.vision import make_params
 from agv.vision import synthetic_frames as sf
 from arm.geometry import ArmGeometry, JointLimits
 from arm.kinematics import ArmKinematics, JointAngles, UnreachableError
@@ -48,7 +46,7 @@ COVERED: dict[str, set[str]] = {
     "JunctionType": set(),
     "CodePath": set(),
     "Pid": {"update", "update_measured", "reset", "parameters", "integral"},
-    "PidParameters": set(),
+    "PidParameters": {"validate"},
     "PidOutput": set(),
     "PidStatus": set(),
     "ArmKinematics": {
@@ -60,7 +58,7 @@ COVERED: dict[str, set[str]] = {
         "reach_intervals_x",
         "geometry",
     },
-    "ArmGeometry": set(),
+    "ArmGeometry": {"validate"},
     "JointLimits": set(),
     "JointAngles": set(),
     "IkResult": set(),
@@ -574,11 +572,11 @@ def test_pid_output_is_finite_and_clamped_or_the_input_refused(
         if measured:
             out, status = pid.update_measured(a, b, dt)
             if not finite(a, b):
-                assert status == _core.PidStatus.InvalidInput
+                assert status == _core.PidStatus.invalid_input
             elif math.isfinite(dt) and dt > 0.0:
-                assert status == _core.PidStatus.Ok
+                assert status == _core.PidStatus.ok
             else:
-                assert status == _core.PidStatus.InvalidTimeStep
+                assert status == _core.PidStatus.invalid_time_step
             assert finite(out.output, out.p_term, out.i_term, out.d_term)
             assert lo <= out.output <= hi
         elif not math.isfinite(a):
@@ -603,29 +601,27 @@ def test_pid_parameters_property_is_a_copy() -> None:
 @given(
     st.one_of(HOSTILE_FLOATS, WRONG_TYPES), st.one_of(HOSTILE_FLOATS, WRONG_TYPES), HOSTILE_FLOATS
 )
-def test_make_pid_and_pid_parameters_refuse_by_name(kp: object, limit: object, dt: float) -> None:
+def test_pid_parameters_refuse_a_wrong_type_and_pid_a_bad_value_by_name(
+    kp: object, limit: object, dt: float
+) -> None:
     def make() -> Any:
-        return make_pid(kp=kp, output_limit=limit, nominal_dt_s=dt)
+        return _core.PidParameters(kp=kp, nominal_dt_s=dt, output_max=limit)
 
-    if not isinstance(limit, float | int) or isinstance(limit, bool):
-        with refused(TypeError, naming=rf"output_limit = {re.escape(repr(limit))} must be"):
-            make()
-        return
-    if not math.isfinite(limit) or limit <= 0.0:
-        with refused(ValueError, naming=rf"output_limit = {re.escape(repr(float(limit)))} must"):
-            make()
-        return
-    if not isinstance(kp, float | int):
-        with refused(TypeError, naming=re.escape(repr(kp))):
-            make()
-        return
-    params = _core.PidParameters(kp=kp, nominal_dt_s=dt, output_min=-limit, output_max=limit)
+    for value in (kp, limit):
+        if not isinstance(value, float | int):
+            with refused(TypeError, naming=re.escape(repr(value))):
+                make()
+            return
+    params = make()
     bad = _pid_problem(params)
     if bad is not None:
         with refused(ValueError, naming=rf"PidParameters\.{bad} = "):
-            make()
+            params.validate()
+        with refused(ValueError, naming=rf"PidParameters\.{bad} = "):
+            _core.Pid(params)
         return
-    assert abs(make().update(1.0, dt)) <= limit
+    params.validate()
+    assert params.output_min <= _core.Pid(params).update(1.0, dt) <= params.output_max
 
 
 @FUZZ
@@ -705,19 +701,19 @@ def check_ik(kin: Any, target: tuple[float, float, float], elbow: Any) -> None:
     g = kin.geometry
     result = kin.inverse(target, elbow)
     if not finite(*target):
-        assert result.status == _core.IkStatus.InvalidInput
+        assert result.status == _core.IkStatus.invalid_input
         assert not kin.reachable(target, elbow)
         with refused(ValueError, naming=r"target_mm = .* must be finite"):
             kin.distance_to_workspace_mm(target)
         return
-    if result.status == _core.IkStatus.Ok:
+    if result.status == _core.IkStatus.ok:
         q = result.joints
         assert finite(q.yaw_rad, q.shoulder_rad, q.elbow_rad)
         assert kin.within_limits(q)
         assert math.dist(kin.forward(q), target) < 0.1
         assert kin.reachable(target, elbow)
         return
-    assert result.status in (_core.IkStatus.OutOfReach, _core.IkStatus.JointLimit)
+    assert result.status in (_core.IkStatus.out_of_reach, _core.IkStatus.joint_limit)
     miss = result.miss_mm
     home = kin.forward(_core.JointAngles(_mid(g.yaw), _mid(g.shoulder), _mid(g.elbow)))
     # inf only where the distance itself is about to overflow (within 10x of the largest double)
@@ -730,9 +726,9 @@ def check_ik(kin: Any, target: tuple[float, float, float], elbow: Any) -> None:
 
 @FUZZ
 @given(TARGET, ELBOW)
-@example((1e308, 1e308, 0.0), _core.ElbowMode.Any)  # the miss was inf (overflow), not ~1.4e308
-@example((1e200, 0.0, 0.0), _core.ElbowMode.Up)
-@example((KIN.forward(_core.JointAngles(0.3, 1.0, -1.0)).tolist()), _core.ElbowMode.Any)
+@example((1e308, 1e308, 0.0), _core.ElbowMode.any)  # the miss was inf (overflow), not ~1.4e308
+@example((1e200, 0.0, 0.0), _core.ElbowMode.up)
+@example((KIN.forward(_core.JointAngles(0.3, 1.0, -1.0)).tolist()), _core.ElbowMode.any)
 def test_core_ik_solves_or_reports_a_finite_miss(target: Any, elbow: Any) -> None:
     check_ik(KIN, tuple(target), elbow)
 
@@ -769,7 +765,7 @@ def test_forward_is_finite_or_refuses_the_angle_by_name(yaw: float, sh: float, e
 
 @FUZZ
 @given(COORD, COORD, ELBOW)
-@example(math.nan, 0.0, _core.ElbowMode.Any)  # was [] (nothing reachable) for a NaN height
+@example(math.nan, 0.0, _core.ElbowMode.any)  # was [] (nothing reachable) for a NaN height
 def test_reach_intervals_are_reachable_or_the_input_refused(y: float, z: float, elbow: Any) -> None:
     if not finite(y, z):
         with refused(ValueError, naming=r"(y_mm|z_mm) = .* must be finite"):
@@ -807,7 +803,10 @@ def test_arm_geometry_is_validated_by_name_and_valid_ones_solve(
     except ValueError as err:
         match = re.match(r"ArmGeometry\.(\w+) = ", str(err))
         assert match and match.group(1) in changed, (str(err), changed)
+        with refused(ValueError, naming=re.escape(str(err))):
+            g.validate()
         return
+    g.validate()
     kin.geometry.upper_arm_mm = math.nan  # a copy: cannot bypass the validation
     assert math.isfinite(kin.geometry.upper_arm_mm)
     check_ik(kin, target, elbow)
@@ -901,32 +900,45 @@ LINE_FIELDS = INT_FIELDS + FLOAT_FIELDS
 
 @FUZZ
 @given(
-    st.one_of(st.sampled_from(LINE_FIELDS), st.text(max_size=12)),
+    # no NUL: pybind11 builds its message as a C string, which ends there
+    st.one_of(
+        st.sampled_from(LINE_FIELDS),
+        st.text(st.characters(blacklist_characters="\x00"), max_size=12),
+    ),
     st.one_of(HOSTILE_INTS, HOSTILE_FLOATS, WRONG_TYPES),
 )
-@example("roi_x_px", 1.5)  # was pybind's "incompatible function arguments", naming no field
-def test_make_params_names_the_field_of_any_bad_value(name: str, value: object) -> None:
+@example("roi_x_px", 1.5)  # a float for an int field: a TypeError showing the keyword and value
+def test_line_params_keywords_name_the_field_of_any_bad_value(name: str, value: object) -> None:
     if name not in LINE_FIELDS:
-        with refused(ValueError, naming=rf"LineParams has no field {re.escape(repr(name))}"):
-            make_params(**{name: value})
+        with refused(TypeError, naming=re.escape(f"{name}=")):
+            _core.LineParams(**{name: value})
         return
     if name in INT_FIELDS:
         fits = isinstance(value, int) and INT_MIN <= value <= INT_MAX
     else:
         fits = isinstance(value, float | int)
     if not fits:
-        with refused(TypeError, naming=rf"LineParams\.{name} = {re.escape(repr(value))} must be"):
-            make_params(**{name: value})
+        with refused(TypeError, naming=re.escape(f"{name}={value!r}")):
+            _core.LineParams(**{name: value})
         return
+    params = _core.LineParams(**{name: value})
+    assert getattr(params, name) == value
     try:
-        params = make_params(**{name: value})
+        params.validate()
     except ValueError as err:
         assert str(err).startswith(f"LineParams.{name} = ") or "roi_" in str(err), str(err)
         return
-    assert getattr(params, name) == value
     frame = _frame_for(params)
     if frame is not None:
         check_observation(_core.LinePipeline(params).process(frame), params)
+
+
+def test_line_params_keyword_defaults_are_the_core_defaults() -> None:
+    """The keyword constructor's defaults are read from the C++ struct: one place."""
+    default, plain = _core.LineParams(), _core.LineParams(roi_x_px=41)
+    fields = [n for n in LINE_FIELDS if n != "roi_x_px"]
+    assert [getattr(plain, n) for n in fields] == [getattr(default, n) for n in fields]
+    assert (default.roi_x_px, plain.roi_x_px) == (40, 41)
 
 
 WRONG_ARGUMENT_CALLS: dict[str, Callable[[object], Any]] = {
@@ -970,7 +982,7 @@ def test_every_other_argument_refuses_the_wrong_type_by_value(value: object, cal
 def test_results_are_read_only() -> None:
     result = KIN.inverse((200.0, 0.0, 100.0))
     with refused(AttributeError):
-        result.status = _core.IkStatus.Ok
+        result.status = _core.IkStatus.ok
     out, _ = _core.Pid().update_measured(0.0, 0.1, 1 / 30)
     with refused(AttributeError):
         out.output = math.nan

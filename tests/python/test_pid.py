@@ -49,7 +49,7 @@ def test_integral_and_windup_bound() -> None:
 def test_output_clamped_and_terms_reported() -> None:
     pid = Pid()
     out, status = pid.update_measured(setpoint=0.0, measurement=-3.0, dt_s=DT)
-    assert status == PidStatus.Ok
+    assert status == PidStatus.ok
     assert out.output == 1.0
     assert out.p_term == pytest.approx(3.0)
     assert out.saturated
@@ -60,7 +60,7 @@ def test_bad_time_step_is_safe() -> None:
     pid.update(0.2, DT)
     for dt in (0.0, -0.1, math.nan):
         out, status = pid.update_measured(0.0, -0.1, dt)
-        assert status == PidStatus.InvalidTimeStep
+        assert status == PidStatus.invalid_time_step
         assert math.isfinite(out.output)
         assert out.d_term == 0.0
     assert pid.integral == pytest.approx(0.2)

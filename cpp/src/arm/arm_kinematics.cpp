@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 #include <vector>
 
 namespace agv::arm {
@@ -57,27 +58,29 @@ bool grid_local_min(const std::vector<double>& f, int n, int i, int j) {
   return true;
 }
 
-std::string bad(const char* name, double value, const char* rule) {
+// Throws std::invalid_argument "ArmGeometry.<name> = <value> <rule>".
+[[noreturn]] void bad(const char* name, double value, const char* rule) {
   std::ostringstream s;
   s << "ArmGeometry." << name << " = " << value << " " << rule;
-  return s.str();
+  throw std::invalid_argument(s.str());
 }
 
-std::string bad_limits(const char* name, const JointLimits& l) {
+// Throws std::invalid_argument naming the joint limits and their rule.
+[[noreturn]] void bad_limits(const char* name, const JointLimits& l) {
   std::ostringstream s;
   s << "ArmGeometry." << name << " = [" << l.min_rad << ", " << l.max_rad
     << "] rad must be finite, within [-2 pi, 2 pi], with min_rad < max_rad";
-  return s.str();
+  throw std::invalid_argument(s.str());
 }
 
 }  // namespace
 
-std::string validate(const ArmGeometry& g) {
+void validate(const ArmGeometry& g) {
   if (!std::isfinite(g.upper_arm_mm) || g.upper_arm_mm <= 0.0 || g.upper_arm_mm > kMaxLengthMm) {
-    return bad("upper_arm_mm", g.upper_arm_mm, "must be finite and in (0, 10000] mm");
+    bad("upper_arm_mm", g.upper_arm_mm, "must be finite and in (0, 10000] mm");
   }
   if (!std::isfinite(g.forearm_mm) || g.forearm_mm <= 0.0 || g.forearm_mm > kMaxLengthMm) {
-    return bad("forearm_mm", g.forearm_mm, "must be finite and in (0, 10000] mm");
+    bad("forearm_mm", g.forearm_mm, "must be finite and in (0, 10000] mm");
   }
   const struct {
     const char* name;
@@ -90,12 +93,11 @@ std::string validate(const ArmGeometry& g) {
                 {"shoulder_offset_mm", g.shoulder_offset_mm}};
   for (const auto& f : finite) {
     if (!std::isfinite(f.value) || std::abs(f.value) > kMaxLengthMm) {
-      return bad(f.name, f.value, "must be finite and in [-10000, 10000] mm");
+      bad(f.name, f.value, "must be finite and in [-10000, 10000] mm");
     }
   }
   if (g.forearm_mm + g.gripper_offset_mm <= 0.0) {
-    return bad("gripper_offset_mm", g.gripper_offset_mm,
-               "must keep forearm_mm + gripper_offset_mm > 0");
+    bad("gripper_offset_mm", g.gripper_offset_mm, "must keep forearm_mm + gripper_offset_mm > 0");
   }
   const struct {
     const char* name;
@@ -105,21 +107,30 @@ std::string validate(const ArmGeometry& g) {
     const JointLimits& l = j.limits;
     if (!std::isfinite(l.min_rad) || !std::isfinite(l.max_rad) || l.min_rad >= l.max_rad ||
         std::abs(l.min_rad) > kMaxLimitRad || std::abs(l.max_rad) > kMaxLimitRad) {
-      return bad_limits(j.name, l);
+      bad_limits(j.name, l);
     }
   }
-  return {};
 }
 
 struct ArmKinematics::Candidate {
   JointAngles q{};
-  ElbowMode branch{ElbowMode::Up};
+  ElbowMode branch{ElbowMode::up};
   int bad_joint{-1};
   double excess_rad{0.0};
 };
 
+namespace {
+
+// The geometry, once validate() has accepted it (a constructor's member initialiser).
+const ArmGeometry& validated(const ArmGeometry& g) {
+  validate(g);
+  return g;
+}
+
+}  // namespace
+
 ArmKinematics::ArmKinematics(const ArmGeometry& geometry)
-    : geometry_(geometry),
+    : geometry_(validated(geometry)),
       forearm_eff_mm_(std::hypot(geometry.forearm_mm + geometry.gripper_offset_mm,
                                  geometry.gripper_normal_mm)),
       forearm_phi_rad_(std::atan2(geometry.gripper_normal_mm,
@@ -157,7 +168,7 @@ bool ArmKinematics::solve_candidate(double yaw_rad, double r_mm, double h_mm, El
   if (cos_bend > 1.0 + 1e-12 || cos_bend < -1.0 - 1e-12) return false;
   const double bend = std::acos(std::clamp(cos_bend, -1.0, 1.0));
   // Elbow up = the elbow above the shoulder-target line: the forearm bends down (negative).
-  const double q3 = branch == ElbowMode::Up ? -bend : bend;
+  const double q3 = branch == ElbowMode::up ? -bend : bend;
   const double q2 =
       std::atan2(h_mm, r_mm) - std::atan2(l2 * std::sin(q3), l1 + l2 * std::cos(q3));
   c.branch = branch;
@@ -180,8 +191,8 @@ bool ArmKinematics::solve_candidate(double yaw_rad, double r_mm, double h_mm, El
 }
 
 // Tries both sides (reach toward the target, or backward over the top with the yaw turned away)
-// and the allowed elbow branches; returns Ok with `found`, JointLimit with the first rejected
-// candidate in `rejected`, or OutOfReach.
+// and the allowed elbow branches; returns ok with `found`, joint_limit with the first rejected
+// candidate in `rejected`, or out_of_reach.
 IkStatus ArmKinematics::search(const Eigen::Vector3d& target_mm, ElbowMode mode,
                                Candidate& found, Candidate& rejected) const {
   const double dx = target_mm.x() - geometry_.base_x_mm;
@@ -196,37 +207,37 @@ IkStatus ArmKinematics::search(const Eigen::Vector3d& target_mm, ElbowMode mode,
                {psi + kPi, -rho - geometry_.shoulder_offset_mm, true}};
   bool in_annulus = false;
   for (const auto& side : sides) {
-    for (ElbowMode branch : {ElbowMode::Up, ElbowMode::Down}) {
-      if (mode != ElbowMode::Any && branch != mode) continue;
+    for (ElbowMode branch : {ElbowMode::up, ElbowMode::down}) {
+      if (mode != ElbowMode::any && branch != mode) continue;
       // In the mirrored half-plane the planar bend sign of "elbow up" flips.
       const ElbowMode planar =
-          side.mirrored ? (branch == ElbowMode::Up ? ElbowMode::Down : ElbowMode::Up) : branch;
+          side.mirrored ? (branch == ElbowMode::up ? ElbowMode::down : ElbowMode::up) : branch;
       Candidate c;
       if (!solve_candidate(side.yaw, side.r, h, planar, c)) continue;
       c.branch = branch;
       if (c.bad_joint < 0) {
         found = c;
-        return IkStatus::Ok;
+        return IkStatus::ok;
       }
       if (!in_annulus) rejected = c;
       in_annulus = true;
     }
   }
-  return in_annulus ? IkStatus::JointLimit : IkStatus::OutOfReach;
+  return in_annulus ? IkStatus::joint_limit : IkStatus::out_of_reach;
 }
 
 IkStatus ArmKinematics::inverse(const Eigen::Vector3d& target_mm, ElbowMode mode,
                                 IkResult& out) const {
   out = IkResult{};
-  if (!target_mm.allFinite()) return out.status = IkStatus::InvalidInput;
+  if (!target_mm.allFinite()) return out.status = IkStatus::invalid_input;
   Candidate found, rejected;
   out.status = search(target_mm, mode, found, rejected);
-  if (out.status == IkStatus::Ok) {
+  if (out.status == IkStatus::ok) {
     out.joints = found.q;
     out.elbow = found.branch;
     return out.status;
   }
-  if (out.status == IkStatus::JointLimit) {
+  if (out.status == IkStatus::joint_limit) {
     out.limiting_joint = rejected.bad_joint;
     out.limit_excess_rad = rejected.excess_rad;
     out.elbow = rejected.branch;
@@ -238,7 +249,7 @@ IkStatus ArmKinematics::inverse(const Eigen::Vector3d& target_mm, ElbowMode mode
 bool ArmKinematics::reachable(const Eigen::Vector3d& target_mm, ElbowMode mode) const {
   if (!target_mm.allFinite()) return false;
   Candidate found, rejected;
-  return search(target_mm, mode, found, rejected) == IkStatus::Ok;
+  return search(target_mm, mode, found, rejected) == IkStatus::ok;
 }
 
 // Distance from the target (rho, psi around the yaw axis, z) to the gripping point at shoulder
@@ -288,7 +299,7 @@ double ArmKinematics::refine(double q2, double q3, double h2, double h3, double 
 
 double ArmKinematics::distance_to_workspace_mm(const Eigen::Vector3d& target_mm) const {
   if (!target_mm.allFinite()) return std::numeric_limits<double>::infinity();
-  if (reachable(target_mm, ElbowMode::Any)) return 0.0;
+  if (reachable(target_mm, ElbowMode::any)) return 0.0;
   const double dx = target_mm.x() - geometry_.base_x_mm;
   const double dy = target_mm.y() - geometry_.base_y_mm;
   const double rho = std::hypot(dx, dy);

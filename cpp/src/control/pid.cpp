@@ -8,6 +8,7 @@
 #include <cfloat>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 
 namespace agv::control {
 
@@ -17,39 +18,41 @@ namespace {
 // finite number instead of inf - inf = NaN, which std::clamp would pass through.
 double finite_term(double v) { return std::clamp(v, -DBL_MAX, DBL_MAX); }
 
-std::string bad_value(const char* name, double value, const char* rule) {
+// Throws std::invalid_argument "PidParameters.<name> = <value> <rule>".
+[[noreturn]] void bad_value(const char* name, double value, const char* rule) {
   std::ostringstream s;
   s << "PidParameters." << name << " = " << value << " " << rule;
-  return s.str();
+  throw std::invalid_argument(s.str());
 }
 
 }  // namespace
 
-std::string validate(const PidParameters& p) {
+void validate(const PidParameters& p) {
   const struct {
     const char* name;
     double value;
   } gains[] = {{"kp", p.kp}, {"ki", p.ki}, {"kd", p.kd}};
   for (const auto& g : gains) {
     if (!std::isfinite(g.value) || g.value < 0.0) {
-      return bad_value(g.name, g.value, "must be finite and >= 0");
+      bad_value(g.name, g.value, "must be finite and >= 0");
     }
   }
   if (!std::isfinite(p.nominal_dt_s) || p.nominal_dt_s <= 0.0) {
-    return bad_value("nominal_dt_s", p.nominal_dt_s, "must be finite and > 0");
+    bad_value("nominal_dt_s", p.nominal_dt_s, "must be finite and > 0");
   }
   if (!std::isfinite(p.output_min) || !std::isfinite(p.output_max) ||
       p.output_min >= p.output_max) {
     std::ostringstream s;
     s << "PidParameters.output_min = " << p.output_min
       << " must be finite and below output_max = " << p.output_max;
-    return s.str();
+    throw std::invalid_argument(s.str());
   }
   if (!std::isfinite(p.integral_limit) || p.integral_limit < 0.0) {
-    return bad_value("integral_limit", p.integral_limit, "must be finite and >= 0");
+    bad_value("integral_limit", p.integral_limit, "must be finite and >= 0");
   }
-  return {};
 }
+
+Pid::Pid(const PidParameters& params) : params_(params) { validate(params_); }
 
 double Pid::derivative_term(const PidInput& in, double error, bool dt_ok) const {
   // No derivative on the first sample: there is no previous one, and a kick helps nobody.
@@ -80,7 +83,7 @@ PidStatus Pid::update(const PidInput& in, PidOutput& out) {
     out = PidOutput{};
     out.i_term = finite_term(params_.ki * integral_);
     out.output = std::clamp(out.i_term, params_.output_min, params_.output_max);
-    return PidStatus::InvalidInput;
+    return PidStatus::invalid_input;
   }
   const bool dt_ok = std::isfinite(in.dt_s) && in.dt_s > 0.0;
   const double error = finite_term(in.setpoint - in.measurement);  // 1e308 - -1e308 = inf
@@ -100,7 +103,7 @@ PidStatus Pid::update(const PidInput& in, PidOutput& out) {
     previous_measurement_ = in.measurement;
     has_previous_ = true;
   }
-  return dt_ok ? PidStatus::Ok : PidStatus::InvalidTimeStep;
+  return dt_ok ? PidStatus::ok : PidStatus::invalid_time_step;
 }
 
 double Pid::update(double error, double dt_s) {

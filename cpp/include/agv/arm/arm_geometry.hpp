@@ -3,8 +3,6 @@
 // every other number is an assumption until measured on a robot, and lives here to be configured.
 #pragma once
 
-#include <string>
-
 namespace agv::arm {
 
 //! Closed interval of a joint angle.
@@ -54,7 +52,7 @@ struct JointAngles {
   double elbow_rad{0.0};
 };
 
-//! Returns an empty string when the geometry is valid, else a message naming the bad value.
-std::string validate(const ArmGeometry& geometry);
+//! Throws std::invalid_argument naming the first dimension or limit out of range and its value.
+void validate(const ArmGeometry& geometry);
 
 }  // namespace agv::arm

@@ -6,21 +6,22 @@
 #include <agv/arm/arm_geometry.hpp>
 
 #include <Eigen/Dense>
+#include <cstdint>
 #include <vector>
 
 namespace agv::arm {
 
 //! Which of the two planar solutions to use.
-enum class ElbowMode { Up, Down, Any };
+enum class ElbowMode : std::uint8_t { up, down, any };
 
 //! Outcome of an IK query: solved, out of the links' reach, blocked by a limit, or NaN input.
-enum class IkStatus { Ok, OutOfReach, JointLimit, InvalidInput };
+enum class IkStatus : std::uint8_t { ok, out_of_reach, joint_limit, invalid_input };
 
 //! Result of an inverse kinematics query (caller-owned, filled by ArmKinematics::inverse).
 struct IkResult {
   //! Outcome of the query
-  IkStatus status{IkStatus::InvalidInput};
-  //! The solution (valid when status == Ok)
+  IkStatus status{IkStatus::invalid_input};
+  //! The solution (valid when status == ok)
   JointAngles joints{};
   //! Distance from the target to the nearest reachable point within the limits, in [mm]
   double miss_mm{0.0};
@@ -28,8 +29,8 @@ struct IkResult {
   int limiting_joint{-1};
   //! Angle by which that joint exceeds its limit, in [rad]
   double limit_excess_rad{0.0};
-  //! Elbow branch of the solution (Up or Down)
-  ElbowMode elbow{ElbowMode::Up};
+  //! Elbow branch of the solution (up or down)
+  ElbowMode elbow{ElbowMode::up};
 };
 
 //! An interval of robot-frame x over which a target is reachable.
@@ -43,7 +44,7 @@ struct ReachInterval {
 //! Forward and inverse kinematics of one arm geometry (const, thread-safe queries).
 class ArmKinematics {
  public:
-  //! Kinematics of the given geometry (check it with validate() first).
+  //! Kinematics of the given geometry (validated first: std::invalid_argument).
   explicit ArmKinematics(const ArmGeometry& geometry = ArmGeometry{});
 
   //! The geometry in use.
@@ -54,7 +55,7 @@ class ArmKinematics {
   //! Solves for the joint angles that put the gripping point at target_mm (robot frame).
   IkStatus inverse(const Eigen::Vector3d& target_mm, ElbowMode mode, IkResult& out) const;
   //! True when inverse() would succeed for this target and elbow mode.
-  bool reachable(const Eigen::Vector3d& target_mm, ElbowMode mode = ElbowMode::Any) const;
+  bool reachable(const Eigen::Vector3d& target_mm, ElbowMode mode = ElbowMode::any) const;
   //! Distance from the target to the reachable workspace within the limits, in [mm] (0 inside).
   double distance_to_workspace_mm(const Eigen::Vector3d& target_mm) const;
   //! True when every joint is inside its limits.
@@ -62,7 +63,7 @@ class ArmKinematics {
   //! Intervals of x (robot frame, 0.01 mm precision) where (x, y_mm, z_mm) is reachable,
   //! ascending; runs shorter than the 1 mm scan step may be missed.
   std::vector<ReachInterval> reach_intervals_x(double y_mm, double z_mm,
-                                               ElbowMode mode = ElbowMode::Any) const;
+                                               ElbowMode mode = ElbowMode::any) const;
 
  private:
   struct Candidate;

@@ -4,11 +4,11 @@
 // scale with the measured time step, so a late or early frame is handled correctly.
 #pragma once
 
-#include <string>
+#include <cstdint>
 
 namespace agv::control {
 
-//! Parameters of the PID controller (one typed struct in; validate() before use).
+//! Parameters of the PID controller (one typed struct in; Pid's constructor validates it).
 struct PidParameters {
   //! Proportional gain, in [output per error unit]
   double kp{1.0};
@@ -53,19 +53,23 @@ struct PidOutput {
   bool saturated{false};
 };
 
-//! Outcome of one update: Ok, or which input made the cycle skip integration and derivative.
-enum class PidStatus { Ok, InvalidTimeStep, InvalidInput };
+//! Outcome of one update: ok, or which input made the cycle skip integration and derivative.
+enum class PidStatus : std::uint8_t {
+  ok,
+  invalid_time_step,  //!< dt_s <= 0 or not finite: no integration, no derivative
+  invalid_input,      //!< setpoint or measurement not finite: the integral action only
+};
 
-//! Returns an empty string when the parameters are valid, else a message naming the bad value.
-std::string validate(const PidParameters& params);
+//! Throws std::invalid_argument naming the first parameter that is out of range and its value.
+void validate(const PidParameters& params);
 
 //! Time-step-aware PID with output limits and conditional-integration anti-windup.
 class Pid {
  public:
   //! A controller with the paper's default gains.
   Pid() = default;
-  //! A controller with the given parameters (check them with validate() first).
-  explicit Pid(const PidParameters& params) : params_(params) {}
+  //! A controller with the given parameters (validated first: std::invalid_argument).
+  explicit Pid(const PidParameters& params);
 
   //! Runs one cycle; on a bad time step or input the output is still finite and safe.
   PidStatus update(const PidInput& in, PidOutput& out);
