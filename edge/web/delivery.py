@@ -6,21 +6,18 @@ from __future__ import annotations
 from typing import Any
 
 import cv2
-from flask import Blueprint, Response, current_app, jsonify, request
+from flask import Blueprint, Response, jsonify, request
 
 from edge.errors import BadParameterError, ImageTooLargeError
-from edge.serve.service import LOG_IMAGE_WIDTH_PX, EdgeService, Outcome
+from edge.serve.service import LOG_IMAGE_WIDTH_PX, Outcome
+from edge.vision.pipeline import destinations_to_check
 from edge.vision.visualize import encode_png, render
 from edge.web.errors import request_id
 from edge.web.params import int_list, optional_int
+from edge.web.service_access import service
 
 bp = Blueprint("delivery", __name__, url_prefix="/v1")
 UPLOAD_TYPES = ("image/jpeg", "image/png")
-
-
-def service() -> EdgeService:
-    """The app's edge service."""
-    return current_app.extensions["edge"]
 
 
 def delivery_json(outcome: Outcome) -> dict[str, Any]:
@@ -49,8 +46,6 @@ def _run(endpoint: str) -> Outcome:
     destination = optional_int(request.args, "destination")
     exclude = int_list(request.args, "exclude")
     svc = service()
-    from edge.vision.pipeline import destinations_to_check
-
     destinations_to_check(svc.cfg, destination, exclude)  # 404 before any camera access
     if request.method == "POST":
         kind = (request.mimetype or "").lower()

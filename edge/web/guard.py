@@ -14,7 +14,7 @@ from flask import Flask, Response, redirect, request
 from werkzeug.datastructures import Headers
 
 from edge.errors import QueryTooLongError, UnauthorizedError
-from edge.web.delivery import service
+from edge.web.service_access import service
 
 # liveness, the contract, the sign-in page and the page's script and style: no token
 OPEN_PATHS = frozenset({"/healthz", "/openapi.json", "/ui/login"})

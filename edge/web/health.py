@@ -5,8 +5,8 @@ from __future__ import annotations
 from flask import Blueprint, Response, jsonify
 
 from edge.serve.acquire import redacted
-from edge.web.delivery import service
 from edge.web.openapi import openapi_document
+from edge.web.service_access import service
 
 bp = Blueprint("health", __name__)
 

@@ -9,9 +9,10 @@ from __future__ import annotations
 from flask import Blueprint, Response, jsonify, request
 
 from edge.serve.acquire import legacy_camera_url
-from edge.web.delivery import service
+from edge.vision.pipeline import destinations_to_check
 from edge.web.errors import request_id
 from edge.web.params import required_int
+from edge.web.service_access import service
 
 bp = Blueprint("legacy", __name__, url_prefix="/AI_Service")
 
@@ -21,8 +22,6 @@ def compute_delivery_information() -> Response:
     """{"xcoordinate", "ycoordinate", "radius-mm", "confidence"} for storageId=k (cell frame)."""
     storage = required_int(request.args, "storageId")
     svc = service()
-    from edge.vision.pipeline import destinations_to_check
-
     destinations_to_check(svc.cfg, storage, ())
     hostname = request.args.get("cameraHostname", "")
     url = legacy_camera_url(hostname, svc.cfg) if hostname else None  # raises before any fetch

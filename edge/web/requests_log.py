@@ -6,7 +6,7 @@ from flask import Blueprint, Response, jsonify
 
 from edge.errors import EdgeError
 from edge.vision.visualize import encode_png, render
-from edge.web.delivery import service
+from edge.web.service_access import service
 
 bp = Blueprint("requests_log", __name__, url_prefix="/v1/requests")
 

@@ -13,8 +13,8 @@ from edge.errors import EdgeError, ImageTooLargeError, UnauthorizedError
 from edge.serve.acquire import redacted, shown_entry
 from edge.serve.service import EdgeService
 from edge.vision.model import WEIGHTS_PATH
-from edge.web.delivery import service
 from edge.web.guard import UI_COOKIE, ui_cookie_value
+from edge.web.service_access import service
 
 MAX_LOGIN_BYTES = 4096  # a form with one token field
 UI_SESSION_S = 12 * 3600  # the sign-in cookie lasts a working day
