@@ -16,7 +16,7 @@ import time
 import cv2
 import numpy as np
 
-from agv.sim.cell_map import plan_route
+from agv.map import plan_route
 from agv.sim.remote_scene import render_remote_scene
 from agv.sim.world import SimWorld
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from agv.sim.cell_map import default_map_path, load_map, plan_route
+from agv.map import default_map_path, load_map, plan_route
 from agv.sim.world import SimWorld
 
 README_DIR = Path(__file__).resolve().parents[1] / "docs" / "images"

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import cv2
 
-from agv.sim.cell_map import default_map_path, load_map, plan_route
+from agv.map import default_map_path, load_map, plan_route
 from agv.sim.world import SimWorld
 
 DESTINATION = 3

@@ -187,7 +187,7 @@ def start_live(config: AgvConfig, cell_map: Any, edge_url: str, options: Any) ->
     if options is None:
         return None
     from agv.dashboard.live import LiveDashboard
-    from agv.sim.cell_map import default_map_path, load_map
+    from agv.map import default_map_path, load_map
 
     if cell_map is None:
         cell_map = load_map(config.run.map_path or default_map_path())

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from agv.map import CellMap
 from agv.mission.session import JobReport
-from agv.sim.cell_map import CellMap
 
 
 def job_table(jobs: Sequence[JobReport]) -> str:

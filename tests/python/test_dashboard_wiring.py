@@ -23,12 +23,12 @@ from agv.dashboard.publisher import FRAME_PERIOD_WATCHED_S, LivePublisher
 from agv.edge_client import Delivery
 from agv.hardware.interface import CameraFrame
 from agv.hardware.sim import SimArm
+from agv.map import default_map_path, load_map
 from agv.mission.dead_reckoning import Pose
 from agv.mission.job import TickRecord
 from agv.mission.session import SimSession
 from agv.mission.states import MissionState, StateLog
 from agv.mission.ticks import MissionAbortError, WheelCommand
-from agv.sim.cell_map import default_map_path, load_map
 
 
 class FakeClock:

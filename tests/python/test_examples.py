@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import pytest
 
-from agv.sim.cell_map import default_map_path, load_map, plan_route
+from agv.map import default_map_path, load_map, plan_route
 from arm.kinematics import ArmKinematics
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "python"

@@ -15,12 +15,12 @@ from shapely.geometry import LineString, Point
 
 from agv import _core
 from agv.config import AgvConfig, apply_overrides
+from agv.map import default_map_path, load_map, plan_route, second_map_path
 from agv.mission.curve_reference import CurveReference
 from agv.mission.job import JobResult
 from agv.mission.line_follow import LineFollower
 from agv.mission.route_runner import follow_leg
 from agv.mission.run import build_sim_runner
-from agv.sim.cell_map import default_map_path, load_map, plan_route, second_map_path
 from agv.sim.world import SimWorld
 
 

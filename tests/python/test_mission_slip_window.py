@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from agv.config import AgvConfig, ConfigError, apply_overrides
+from agv.map import Action, Leg, RouteStep, plan_route
+from agv.map.checks import MIN_JUNCTION_SPACING_MM
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.junction_debounce import slip_extra_mm
 from agv.mission.route_runner import slip_room_mm
-from agv.sim.cell_map import Action, Leg, RouteStep, plan_route
-from agv.sim.map_checks import MIN_JUNCTION_SPACING_MM
 from agv.sim.world import SimWorld
 
 

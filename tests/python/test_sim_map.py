@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from agv.sim.cell_map import (
+from agv.map import (
     Action,
     MapError,
     RouteError,

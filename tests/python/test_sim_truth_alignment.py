@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
+from agv.map import default_map_path, load_map
 from agv.sim.cameras import FisheyeCamera
-from agv.sim.cell_map import default_map_path, load_map
 from agv.sim.config import OnboardEffects
 from agv.sim.drop_areas import lay_drop_area
 from agv.sim.floor import AREA_BGR, FloorTexture, cell_floor, draw_polygon, map_bounds_mm

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from agv.sim.cell_map import second_map_path
+from agv.map import second_map_path
 from agv.sim.config import SimConfig
 from agv.sim.drop_areas import SHAPE_KINDS, lay_drop_area
 from agv.sim.world import SimWorld

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from agv.sim.cell_map import CellMap
+from agv.map import CellMap
 
 MARGIN_MM = 90.0  # room for the marker labels and the source's name
 

@@ -21,9 +21,9 @@ from agv.dashboard.operator import POLL_S, OperatorGate, Pace
 from agv.dashboard.publisher import LivePublisher
 from agv.dashboard.telemetry import Telemetry
 from agv.hardware.sim import SimClock
+from agv.map import CellMap
 from agv.mission.job import MissionRunner
 from agv.mission.session import SimSession
-from agv.sim.cell_map import CellMap
 
 
 @dataclass(frozen=True)

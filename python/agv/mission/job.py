@@ -12,6 +12,7 @@ from typing import Any, Protocol
 from agv.config import AgvConfig
 from agv.edge_client import RETRY_STATUSES, Delivery, EdgeError
 from agv.hardware.interface import HardwareError, Robot
+from agv.map import CellMap, Leg, plan_route
 from agv.mission.camera_watch import CameraWatch
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.frames import cell_to_robot
@@ -23,7 +24,6 @@ from agv.mission.ticks import STOP, Behaviour, MissionAbortError, TickInput, Whe
 from agv.mission.turns import settle, turn_to_line
 from agv.runtime.rate_loop import FixedRateLoop, LoopStats
 from agv.runtime.watchdog import MotorWatchdog
-from agv.sim.cell_map import CellMap, Leg, plan_route
 
 LOG = logging.getLogger("agv.mission")
 

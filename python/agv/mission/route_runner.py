@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from agv.config import AgvConfig
+from agv.map import Action, Leg, RouteStep
 from agv.mission.curve_reference import CurveReference
 from agv.mission.dead_reckoning import DeadReckoning
 from agv.mission.junction_debounce import Debouncer, slip_extra_mm
@@ -30,7 +31,6 @@ from agv.mission.ticks import (
     frame_overdue,
 )
 from agv.mission.turns import search_line, settle, turn_to_line
-from agv.sim.cell_map import Action, Leg, RouteStep
 
 
 @dataclass

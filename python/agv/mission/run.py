@@ -12,12 +12,12 @@ from typing import Any
 from agv.config import AgvConfig
 from agv.edge_client import EdgeClient
 from agv.hardware.interface import Robot
+from agv.map import CellMap, default_map_path, load_map
 from agv.mission.job import MissionRunner
 from agv.mission.placement import ArmPlanner
 from agv.mission.session import JobReport, SimSession, hardware_report
 from agv.runtime.latest_frame import LatestFrameReader
 from agv.runtime.watchdog import MotorWatchdog
-from agv.sim.cell_map import CellMap, default_map_path, load_map
 from agv.sim.world import SimWorld
 
 

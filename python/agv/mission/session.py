@@ -16,8 +16,8 @@ import numpy as np
 from shapely.geometry import LineString, Point
 
 from agv.hardware.sim import SimArm
+from agv.map import plan_route
 from agv.mission.job import JobResult, MissionRunner, TickRecord
-from agv.sim.cell_map import plan_route
 from agv.sim.lighting import random_lighting
 from agv.sim.world import SimWorld
 

@@ -25,11 +25,11 @@ from agv.config import AgvConfig, apply_overrides
 from agv.edge_client import Delivery
 from agv.hardware.interface import HardwareError
 from agv.hardware.sim import SimArm, SimClock
+from agv.map import CellMap, default_map_path, parse_map
 from agv.mission.job import JobResult, MissionRunner, TickRecord
 from agv.mission.run import build_sim_runner
 from agv.mission.states import MissionState, Transition
 from agv.mission.ticks import WheelCommand
-from agv.sim.cell_map import CellMap, default_map_path, parse_map
 from agv.sim.config import DriveConfig, OnboardEffects, SimConfig
 from agv.sim.drop_areas import DropAreaTruth
 from agv.sim.fault_judge import (

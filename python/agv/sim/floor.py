@@ -15,8 +15,8 @@ from shapely.geometry import LineString, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import substring, unary_union
 
+from agv.map.model import CellMap, Edge
 from agv.sim.coverage_fill import fill_coverage
-from agv.sim.map_model import CellMap, Edge
 
 TAPE_BGR = (22, 20, 24)
 AREA_BGR = (30, 26, 34)

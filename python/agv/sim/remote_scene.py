@@ -10,8 +10,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from agv.map import CellMap, default_map_path, load_map
 from agv.sim.cameras import PinholeCamera, RemoteCameraSpec
-from agv.sim.cell_map import CellMap, default_map_path, load_map
 from agv.sim.drop_areas import DropAreaTruth, lay_drop_area
 from agv.sim.floor import AREA_BGR, FloorTexture, cell_floor, draw_object, draw_polygon
 from agv.sim.lighting import Lighting, random_lighting

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from agv.map import CellMap, default_map_path, load_map
 from agv.sim.cameras import PinholeCamera
-from agv.sim.cell_map import CellMap, default_map_path, load_map
 from agv.sim.config import SimConfig
 from agv.sim.drop_areas import DropAreaTruth, lay_drop_area
 from agv.sim.floor import (

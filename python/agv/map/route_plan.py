@@ -12,7 +12,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from agv.sim.map_model import CellMap, Edge, wrap_angle
+from agv.map.model import CellMap, Edge, wrap_angle
 
 STRAIGHT_LIMIT_RAD = math.radians(30.0)
 

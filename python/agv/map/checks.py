@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from agv.sim.map_model import (
+from agv.map.model import (
     SQUARE_COUNT,
     CellMap,
     Edge,
@@ -15,7 +15,7 @@ from agv.sim.map_model import (
     quarter_offset,
     round_corners,
 )
-from agv.sim.yaml_places import Place, place_text
+from agv.map.yaml_places import Place, place_text
 
 MIN_JUNCTION_SPACING_MM = 250.0
 MIN_GAP_END_MM = 50.0  # a tape gap keeps this far from the path's ends (junctions, terminals)

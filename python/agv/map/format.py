@@ -6,9 +6,9 @@ from pathlib import Path
 
 import yaml
 
-from agv.sim.map_checks import MapChecker
-from agv.sim.map_model import CellMap, Edge, MapError, MapProblem, round_corners, wrap_angle
-from agv.sim.yaml_places import load_with_lines
+from agv.map.checks import MapChecker
+from agv.map.model import CellMap, Edge, MapError, MapProblem, round_corners, wrap_angle
+from agv.map.yaml_places import load_with_lines
 
 MAPS_DIR = Path(__file__).resolve().parent / "maps"
 
