@@ -48,7 +48,6 @@ class CodePath(_Enum):
     __members__: ClassVar[dict[str, CodePath]]
     best: ClassVar[CodePath]
     portable: ClassVar[CodePath]
-    fast: ClassVar[CodePath]
 
 class PidStatus(_Enum):
     """Outcome of one Pid.update_measured cycle."""
@@ -296,5 +295,3 @@ class ArmKinematics:
         self, y_mm: float, z_mm: float, elbow: ElbowMode = ...
     ) -> list[tuple[float, float]]:
         """Ascending (min_mm, max_mm) runs of robot-frame x where (x, y_mm, z_mm) is reachable."""
-
-def bogus() -> None: ...
