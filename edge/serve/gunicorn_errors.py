@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import json
 import socket
-import uuid
 
 from gunicorn import util
+
+from edge.serve.request_id import new_request_id
 
 # gunicorn's status for each kind of refusal -> the stable error code the app would use
 ERROR_CODES = {
@@ -34,7 +35,7 @@ def json_error_bytes(status: int, reason: str, message: str) -> bytes:
             "error": {
                 "code": ERROR_CODES.get(status, "http_error"),
                 "message": f"{reason}: {message}" if message else reason,
-                "request_id": uuid.uuid4().hex[:12],
+                "request_id": new_request_id(),
             }
         }
     ).encode()

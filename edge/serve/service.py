@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import time
-import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -20,6 +19,7 @@ from edge.config import EdgeConfig
 from edge.errors import EdgeError
 from edge.serve.acquire import capture_url, decode_image, fetch_image
 from edge.serve.reqlog import RequestRecord, open_request_log
+from edge.serve.request_id import new_request_id
 from edge.vision.model import WEIGHTS_PATH, MarkerUNet, load_model
 from edge.vision.pipeline import DeliveryResult, compute_delivery
 
@@ -34,11 +34,6 @@ class Outcome:
     result: DeliveryResult
     timings_ms: dict[str, float]
     image_full_bgr: np.ndarray
-
-
-def new_request_id() -> str:
-    """A short unique request id."""
-    return uuid.uuid4().hex[:12]
 
 
 class EdgeService:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import uuid
-
 from flask import Flask, Response, g, jsonify, request
 from werkzeug.exceptions import HTTPException
 
 from edge.errors import EdgeError
+from edge.serve.request_id import new_request_id
 
 HTTP_CODES = {
     400: "bad_request",
@@ -27,7 +26,7 @@ CLIENT_ERROR_MODULES = frozenset({"gunicorn.http.errors"})
 def request_id() -> str:
     """The current request's id (made on first use)."""
     if "request_id" not in g:
-        g.request_id = uuid.uuid4().hex[:12]
+        g.request_id = new_request_id()
     return str(g.request_id)
 
 

@@ -5,11 +5,11 @@ and it would answer them with an HTML page)."""
 from __future__ import annotations
 
 import json
-import uuid
 from http import HTTPStatus
 
 from werkzeug.serving import WSGIRequestHandler
 
+from edge.serve.request_id import new_request_id
 from edge.web.errors import HTTP_CODES
 
 
@@ -26,7 +26,7 @@ class JsonErrorRequestHandler(WSGIRequestHandler):
         body = b""
         if code >= 200 and code not in (HTTPStatus.NO_CONTENT, HTTPStatus.NOT_MODIFIED):
             error = {"code": HTTP_CODES.get(code, "http_error"), "message": text}
-            body = json.dumps({"error": {**error, "request_id": uuid.uuid4().hex[:12]}}).encode()
+            body = json.dumps({"error": {**error, "request_id": new_request_id()}}).encode()
             self.send_header("Content-Type", "application/json")
             self.send_header("Content-Length", str(len(body)))
         self.end_headers()
