@@ -59,7 +59,7 @@ class UnreachableError(ValueError):
         super().__init__(detail)
 
 
-def _elbow(elbow: Elbow) -> object:
+def _elbow(elbow: Elbow) -> _core.ElbowMode:
     try:
         return _ELBOW[elbow]
     except KeyError:
