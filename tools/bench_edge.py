@@ -5,24 +5,38 @@ distortion. One full request per scene (JPEG bytes -> JSON, POST /v1/delivery th
 app, the shipped model) is timed by stage. Reports markers found, marker centre error (px), drop
 point error and clearance deficit (mm: median, p95, max), destination chosen correctly, latency.
 Prints a table; with --json the last line is one JSON object.
+
+With --conditions (all, or names such as shadow_bands,greyscale) each scene is sent under each
+condition of tools/harness/conditions.py (colour casts, exposure, shadows, glare, blur, noise,
+JPEG, widths, the camera on the other side, a covered marker) over real HTTP to the edge app
+served on loopback; one table row per condition, and with --json one object last with the
+numbers per condition (conditions.<name>) and overall (the rules: harness/condition_scores.py).
 Usage: python tools/bench_edge.py [--scenes 100] [--seed 1000] [--json] [--warmup 2]
+       python tools/bench_edge.py --conditions all [--scenes 36] [--threshold 0.5] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
+import math
 import os
 import statistics
 import sys
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
-from shapely.geometry import Point
+import requests
+from harness.condition_scores import deficit_mm, score_condition, summarize_conditions
+from harness.conditions import ConditionError, make_condition, parse_conditions
 from tqdm import tqdm
+from werkzeug.serving import make_server
 
-from agv.sim.drop_areas import square_of
 from agv.sim.remote_scene import RemoteScene, render_remote_scene
 from edge import create_app
 
@@ -30,15 +44,6 @@ from edge import create_app
 def _pct(values: list[float], q: float) -> float:
     """The q-th percentile (nan for no values)."""
     return float(np.percentile(values, q)) if values else float("nan")
-
-
-def _deficit_mm(scene: RemoteScene, k: int, x: float, y: float) -> float:
-    """True radius minus the point's clearance to the true (clipped) outline."""
-    truth = scene.areas[k]
-    area = truth.polygon_mm.intersection(square_of(k))
-    p = Point(x, y)
-    clearance = area.boundary.distance(p) if area.contains(p) else -area.boundary.distance(p)
-    return float(truth.radius_mm - clearance)
 
 
 def score_scene(scene: RemoteScene, body: dict[str, Any], status: int, object_radius_mm: float):
@@ -72,7 +77,7 @@ def score_scene(scene: RemoteScene, body: dict[str, Any], status: int, object_ra
         if k in got:
             x, y = got[k]["drop_point_mm"]["x"], got[k]["drop_point_mm"]["y"]
             tx, ty = scene.areas[k].drop_point_mm
-            err, deficit = float(np.hypot(x - tx, y - ty)), _deficit_mm(scene, k, x, y)
+            err, deficit = float(np.hypot(x - tx, y - ty)), deficit_mm(scene.areas[k], x, y)
             out["drop_mm"].append(err)
             out["deficit_mm"].append(deficit)
             out["areas"].append(
@@ -197,16 +202,144 @@ def print_table(s: dict[str, Any]) -> None:
         print(f"  scene {f}")
 
 
+CONDITION_SCENES = 36  # per condition: all 22 conditions in about 10 minutes on 2 cores
+
+
+@contextmanager
+def served(app: Any) -> Iterator[str]:
+    """The app served over real HTTP on loopback (werkzeug, threaded, as `python -m edge`)."""
+    logging.getLogger("werkzeug").setLevel(logging.ERROR)  # no line per request on stderr
+    server = make_server("127.0.0.1", 0, app, threaded=True)
+    thread = threading.Thread(target=server.serve_forever, args=(0.05,), daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_port}"
+    finally:
+        server.shutdown()
+        thread.join(5)
+
+
+def post_timed(
+    session: requests.Session, url: str, jpeg: bytes, repeat: int
+) -> tuple[int, dict[str, Any], float]:
+    """POST the JPEG (best wall time of `repeat`): status, JSON body, milliseconds."""
+    best = math.inf
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        r = session.post(url, data=jpeg, headers={"Content-Type": "image/jpeg"}, timeout=120)
+        body = r.json()
+        best = min(best, (time.perf_counter() - t0) * 1e3)
+    return r.status_code, body, best
+
+
+def run_conditions(args: argparse.Namespace) -> dict[str, Any]:
+    """Every scene under every named condition, one request each over HTTP; the summary."""
+    app = create_app({"TESTING": True})
+    names: list[str] = args.condition_names
+    rows: list[dict[str, Any]] = []
+    skipped: list[dict[str, Any]] = []
+    t_start = time.perf_counter()
+    with served(app) as base_url, requests.Session() as session:
+        url = f"{base_url}/v1/delivery"
+        warm = render_remote_scene(args.seed - 1)
+        for _ in range(args.warmup):
+            session.post(url, data=warm.jpeg, headers={"Content-Type": "image/jpeg"}, timeout=120)
+        bar = tqdm(total=args.scenes * len(names), desc="conditions", disable=args.quiet)
+        for i in range(args.scenes):
+            seed = args.seed + i
+            base = render_remote_scene(seed)
+            for name in names:
+                bar.set_postfix_str(f"seed {seed} {name}", refresh=False)
+                try:
+                    scene = make_condition(name, seed, base)
+                except ConditionError as exc:  # counted and shown: never silently dropped
+                    skipped.append({"condition": name, "seed": seed, "reason": str(exc)})
+                    bar.update()
+                    continue
+                status, body, ms = post_timed(session, url, scene.jpeg, args.repeat)
+                rows.append(score_condition(scene, status, body, ms))
+                bar.update()
+        bar.close()
+    report = summarize_conditions(rows, names, args.threshold)
+    report.update(
+        scenes_per_condition=args.scenes,
+        seed=args.seed,
+        skipped=skipped,
+        wall_s=round(time.perf_counter() - t_start, 1),
+        load_average_1min=os.getloadavg()[0],
+    )
+    return report
+
+
+def _num(value: float | None, fmt: str) -> str:
+    """A number, or a dash for none."""
+    return "-" if value is None else format(value, fmt)
+
+
+def print_conditions_table(report: dict[str, Any]) -> None:
+    """One row per condition, then the pooled row."""
+    head = (
+        f"{'condition':22s} {'n':>3s} {'markers':>7s} {'drop mm med':>11s} {'p95':>7s} "
+        f"{'wrong':>5s} {'>=thr':>5s} {'refused':>7s} {'ms med/p95':>11s}  errors"
+    )
+    print(head)
+    entries = [*report["conditions"].items(), ("overall", report["overall"])]
+    for name, c in entries:
+        ms = f"{_num(c['request_ms_median'], '.0f')}/{_num(c['request_ms_p95'], '.0f')}"
+        errors = ", ".join(f"{k} {v}" for k, v in sorted(c["errors"].items()))
+        print(
+            f"{name:22s} {c['scenes']:3d} {c['markers_all_found_rate']:7.2f} "
+            f"{_num(c['drop_error_mm_median'], '.2f'):>11s} "
+            f"{_num(c['drop_error_mm_p95'], '.2f'):>7s} "
+            f"{c['wrong_answers']:5d} {c['wrong_but_confident']:5d} "
+            f"{c['refused_rate']:7.2f} {ms:>11s}  {errors}"
+        )
+    print(
+        f"threshold {report['threshold']}; overall ms are the nominal condition's; "
+        f"{len(report['skipped'])} scenes skipped; {report['wall_s']} s"
+    )
+    for s in report["skipped"]:
+        print(f"  skipped {s}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--scenes", type=int, default=100)
+    p.add_argument(
+        "--scenes",
+        type=int,
+        default=None,
+        help=f"scenes (default 100; with --conditions {CONDITION_SCENES} per condition)",
+    )
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--warmup", type=int, default=2)
     p.add_argument("--repeat", type=int, default=1, help="time each request N times, keep best")
     p.add_argument("--json", action="store_true", help="last line: one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--conditions",
+        default=None,
+        help="'all' or a comma-separated list of condition names: one row per condition",
+    )
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=0.5,
+        help="confidence threshold of wrong_but_confident (with --conditions)",
+    )
     args = p.parse_args(argv)
+    if args.conditions is not None:
+        try:
+            args.condition_names = parse_conditions(args.conditions)
+        except ConditionError as exc:
+            p.error(str(exc))
+        args.scenes = CONDITION_SCENES if args.scenes is None else args.scenes
+        report = run_conditions(args)
+        print_conditions_table(report)
+        if args.json:
+            print(json.dumps(report))
+        return 0
+    args.scenes = 100 if args.scenes is None else args.scenes
     summary = run(args)
     print_table(summary)
     if args.json:
