@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from agv.config import AgvConfig, apply_overrides
-from agv.mission.run import RunOutcome, run_sim, sim_config_for
-from agv.system import start_system
+from agv.wiring.run import RunOutcome, run_sim, sim_config_for
+from agv.wiring.system import start_system
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

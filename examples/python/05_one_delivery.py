@@ -2,7 +2,7 @@
 
 The same configuration (agv.__main__.build_config) and the same sim start-up (the seeded world,
 the camera server in a thread, `python -m edge` as a child process on free loopback ports) and job
-loop (agv.mission.run.run_sim); prints the job and its placement error against the truth. The
+loop (agv.wiring.run.run_sim); prints the job and its placement error against the truth. The
 edge server's log goes to a folder: the first argument, or /tmp/agv-examples/05_one_delivery.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 import sys
 
 from agv.__main__ import build_config, parse_args
-from agv.mission.run import out_path, run_sim, sim_config_for
-from agv.system import start_system
+from agv.wiring.run import out_path, run_sim, sim_config_for
+from agv.wiring.system import start_system
 
 
 def main(argv: list[str]) -> int:

@@ -141,8 +141,8 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
     """Start what is needed, run the jobs, print the table and write the report (with a
     dashboard: serve it, wire it in, and keep serving afterwards)."""
     from agv.hardware.interface import HardwareError
-    from agv.mission.run import out_path, run_jetank, run_sim, sim_config_for
-    from agv.system import StartupError, start_system
+    from agv.wiring.run import out_path, run_jetank, run_sim, sim_config_for
+    from agv.wiring.system import StartupError, start_system
 
     out_dir = out_path(config)
     if dashboard is not None:  # the dashboard paces the sim itself (and holds it at a pause)
@@ -191,7 +191,7 @@ def start_live(config: AgvConfig, cell_map: Any, edge_url: str, options: Any) ->
 
     if cell_map is None:
         cell_map = load_map(config.run.map_path or default_map_path())
-    from agv.system import StartupError
+    from agv.wiring.system import StartupError
 
     live = LiveDashboard(config, cell_map, edge_url, options)
     try:
@@ -222,8 +222,8 @@ def close_live(live: Any) -> None:
 
 def finish(config: AgvConfig, outcome: object, out_dir: Path) -> int:
     """Print the table and the totals, write the report; the exit code says if all delivered."""
-    from agv.mission.run import RunOutcome
     from agv.report import job_table, summary, write_report
+    from agv.wiring.run import RunOutcome
 
     assert isinstance(outcome, RunOutcome)
     loop = outcome.loop_summary()

@@ -1,17 +1,68 @@
-"""The end-of-run report: the table, report.json and PNG figures (matplotlib, Agg backend)."""
+"""The end-of-run report: one row per job (JobReport), the table, report.json and PNG figures
+(matplotlib, Agg backend)."""
 
 from __future__ import annotations
 
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agv.map import CellMap
-from agv.mission.session import JobReport
+
+
+@dataclass
+class JobReport:
+    """One job as the table and report.json show it."""
+
+    index: int
+    destination: int | None
+    human_destination: int | None
+    drop_point_mm: tuple[float, float] | None
+    true_drop_point_mm: tuple[float, float] | None
+    true_radius_mm: float | None
+    placed_mm: tuple[float, float] | None
+    placement_error_mm: float | None
+    edge_error_mm: float | None
+    delivered: bool
+    reason: str
+    job_time_s: float
+    tracking_rms_mm: float | None
+    creep_mm: float
+    true_path_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
+    true_area_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
+    dr_path_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
+
+    def as_json(self) -> dict[str, Any]:
+        """The report.json entry (paths left out: they go into the figures)."""
+        return {
+            "index": self.index,
+            "destination": self.destination,
+            "human_destination": self.human_destination,
+            "drop_point_mm": _xy(self.drop_point_mm),
+            "true_drop_point_mm": _xy(self.true_drop_point_mm),
+            "true_radius_mm": _round(self.true_radius_mm),
+            "placed_mm": _xy(self.placed_mm),
+            "placement_error_mm": _round(self.placement_error_mm),
+            "edge_error_mm": _round(self.edge_error_mm),
+            "delivered": self.delivered,
+            "reason": self.reason,
+            "job_time_s": round(self.job_time_s, 2),
+            "tracking_rms_mm": _round(self.tracking_rms_mm),
+            "creep_mm": round(self.creep_mm, 1),
+        }
+
+
+def _xy(point: tuple[float, float] | None) -> dict[str, float] | None:
+    return None if point is None else {"x": round(point[0], 2), "y": round(point[1], 2)}
+
+
+def _round(value: float | None) -> float | None:
+    return None if value is None else round(value, 2)
 
 
 def job_table(jobs: Sequence[JobReport]) -> str:

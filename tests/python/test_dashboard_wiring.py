@@ -26,9 +26,9 @@ from agv.hardware.sim import SimArm
 from agv.map import default_map_path, load_map
 from agv.mission.dead_reckoning import Pose
 from agv.mission.job import TickRecord
-from agv.mission.session import SimSession
 from agv.mission.states import MissionState, StateLog
 from agv.mission.ticks import MissionAbortError, WheelCommand
+from agv.wiring.sim_session import SimSession
 
 
 class FakeClock:

@@ -211,7 +211,7 @@ def test_healthy_needs_a_small_whole_answer_in_time(base_url: str, dripping_serv
 @pytest.fixture(scope="module")
 def real_system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
     from agv.sim.config import SimConfig
-    from agv.system import start_system
+    from agv.wiring.system import start_system
 
     out = tmp_path_factory.mktemp("edge")
     with start_system(None, 0, SimConfig(), out) as system:

@@ -109,7 +109,7 @@ def test_jetank_run_closes_the_robot_when_setup_fails_after_it_opened(
 ) -> None:
     """Before: a failure between opening the robot and the job loop left motors and buses open."""
     from agv.hardware.jetank import backend
-    from agv.mission import run
+    from agv.wiring import run
 
     robot = OpenRobot()
     monkeypatch.setattr(backend, "make_jetank_robot", lambda _config: robot)

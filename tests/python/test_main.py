@@ -45,7 +45,7 @@ def test_one_job_end_to_end_places_the_object_within_10_mm(
 def test_edge_server_down_aborts_the_job_safely_and_exits_non_zero(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from agv import system
+    from agv.wiring import system
 
     started: list[system.CellSystem] = []
 
@@ -97,7 +97,7 @@ def test_edge_server_that_cannot_be_launched_is_a_startup_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Before: a failing Popen (no interpreter) escaped as a bare FileNotFoundError."""
-    from agv import system
+    from agv.wiring import system
 
     missing = str(tmp_path / "no-python")
     monkeypatch.setattr(system.sys, "executable", missing)
@@ -134,7 +134,7 @@ def test_a_run_that_raises_still_stops_the_dashboard(
     """Before: the dashboard was closed only once run_sim had returned."""
     import requests
 
-    from agv.mission import run
+    from agv.wiring import run
 
     def broken_run(*_args: object, **_kwargs: object) -> None:
         raise RuntimeError("the run broke")

@@ -20,8 +20,8 @@ from agv.mission.curve_reference import CurveReference
 from agv.mission.job import JobResult
 from agv.mission.line_follow import LineFollower
 from agv.mission.route_runner import follow_leg
-from agv.mission.run import build_sim_runner
 from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
 
 
 def _arc_polyline(radius_mm: float, sign: float) -> np.ndarray:

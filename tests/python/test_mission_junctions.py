@@ -13,12 +13,12 @@ from agv.config import AgvConfig, apply_overrides
 from agv.map import plan_route
 from agv.mission.job import JobResult
 from agv.mission.route_runner import follow_leg, turned_since
-from agv.mission.run import build_sim_runner
 from agv.mission.states import MissionState
 from agv.mission.ticks import MissionAbortError
 from agv.mission.turns import turn_to_line
 from agv.sim.config import DriveConfig, SimConfig
 from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
 
 UNUSED_EDGE = "http://127.0.0.1:9"  # these tests never ask the edge server
 

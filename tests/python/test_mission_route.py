@@ -11,9 +11,9 @@ from agv.config import AgvConfig
 from agv.map import Action, default_map_path, load_map, plan_route, second_map_path
 from agv.mission.job import JobResult
 from agv.mission.route_runner import arc_position_mm, follow_leg
-from agv.mission.run import build_sim_runner
 from agv.mission.speed_profile import CurveSpeedLimit
 from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
 
 MIRROR = {Action.LEFT: Action.RIGHT, Action.RIGHT: Action.LEFT, Action.STRAIGHT: Action.STRAIGHT}
 MAPS = [default_map_path(), second_map_path()]

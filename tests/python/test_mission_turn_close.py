@@ -10,10 +10,10 @@ import pytest
 from agv.config import AgvConfig
 from agv.mission.job import JobResult
 from agv.mission.route_runner import turned_since
-from agv.mission.run import build_sim_runner
 from agv.mission.turns import turn_to_line
 from agv.sim.config import DriveConfig, SimConfig
 from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
 
 UNUSED_EDGE = "http://127.0.0.1:9"  # these tests never ask the edge server
 J1_MM = (140.0, -400.0)  # the branch to T1 leaves J1 at +90 deg (the default map)

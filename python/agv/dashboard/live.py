@@ -8,8 +8,10 @@ and waits for Start; `linger()` keeps serving after the jobs until Ctrl-C or a t
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -23,7 +25,6 @@ from agv.dashboard.telemetry import Telemetry
 from agv.hardware.sim import SimClock
 from agv.map import CellMap
 from agv.mission.job import MissionRunner
-from agv.mission.session import SimSession
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,29 @@ def tuning_from(config: AgvConfig) -> Tuning:
     """The tuning sliders' start values: the configuration's own."""
     c = config.control
     return Tuning(kp=c.kp, ki=c.ki, kd=c.kd, cruise_speed_mm_s=c.cruise_speed_mm_s)
+
+
+class HasPose(Protocol):
+    """Something with a true pose: the simulated world."""
+
+    @property
+    def pose(self) -> Any:
+        """The robot's true pose (x_mm, y_mm, heading_rad)."""
+
+
+class SimulatedSession(Protocol):
+    """What the dashboard uses of a simulated run (agv.wiring.sim_session.SimSession): its
+    world's true pose, the start of each job, the operator's stop, and the simulated human."""
+
+    job_listeners: list[Callable[[int, int, Any], None]]
+    should_stop: Callable[[], bool]
+
+    @property
+    def world(self) -> HasPose:
+        """The simulated world."""
+
+    def lay_requested_area(self, rng: np.random.Generator) -> int:
+        """The human lays an area now; returns its destination."""
 
 
 class LiveDashboard:
@@ -68,7 +92,7 @@ class LiveDashboard:
         self.server = DashboardServer(self.ctx, "127.0.0.1", self.options.port)
         return self.server.url
 
-    def attach(self, runner: MissionRunner, session: SimSession | None) -> bool:
+    def attach(self, runner: MissionRunner, session: SimulatedSession | None) -> bool:
         """Wire the loop to the page, then wait for Start; False if Stop came first."""
         true_pose = (lambda: session.world.pose) if session is not None else None
         self.publisher = LivePublisher(
@@ -100,7 +124,7 @@ class LiveDashboard:
             return "waiting for Start"
         return "starting"
 
-    def _lay(self, session: SimSession) -> int:
+    def _lay(self, session: SimulatedSession) -> int:
         """The simulated human lays a requested area (seeded: the n-th request of the run)."""
         self._laid += 1
         rng = np.random.default_rng([self.seed, 1000 + self._laid])

@@ -27,7 +27,6 @@ from agv.hardware.interface import HardwareError
 from agv.hardware.sim import SimArm, SimClock
 from agv.map import CellMap, default_map_path, parse_map
 from agv.mission.job import JobResult, MissionRunner, TickRecord
-from agv.mission.run import build_sim_runner
 from agv.mission.states import MissionState, Transition
 from agv.mission.ticks import WheelCommand
 from agv.sim.config import DriveConfig, OnboardEffects, SimConfig
@@ -44,6 +43,7 @@ from agv.sim.fault_judge import (
 from agv.sim.lighting import Lighting
 from agv.sim.outage_proxy import OutageProxy
 from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
 
 DESTINATION = 1  # the nearest destination: the shortest job (about 40 s simulated)
 AREA_SEED = 5
@@ -75,7 +75,7 @@ class EdgeCell:
     """The sim world with its camera server and a real edge server (`python -m edge`)."""
 
     def __init__(self, seed: int = WORLD_SEED, out_dir: Path | None = None) -> None:
-        from agv.system import start_system
+        from agv.wiring.system import start_system
 
         self._tmp = None if out_dir is not None else Path(tempfile.mkdtemp(prefix="agv-faults-"))
         self.system = start_system(None, seed, SimConfig(), out_dir or self._tmp or Path("."))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -18,50 +17,9 @@ from shapely.geometry import LineString, Point
 from agv.hardware.sim import SimArm
 from agv.map import plan_route
 from agv.mission.job import JobResult, MissionRunner, TickRecord
+from agv.report import JobReport
 from agv.sim.lighting import random_lighting
 from agv.sim.world import SimWorld
-
-
-@dataclass
-class JobReport:
-    """One job as the table and report.json show it."""
-
-    index: int
-    destination: int | None
-    human_destination: int | None
-    drop_point_mm: tuple[float, float] | None
-    true_drop_point_mm: tuple[float, float] | None
-    true_radius_mm: float | None
-    placed_mm: tuple[float, float] | None
-    placement_error_mm: float | None
-    edge_error_mm: float | None
-    delivered: bool
-    reason: str
-    job_time_s: float
-    tracking_rms_mm: float | None
-    creep_mm: float
-    true_path_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
-    true_area_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
-    dr_path_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
-
-    def as_json(self) -> dict[str, Any]:
-        """The report.json entry (paths left out: they go into the figures)."""
-        return {
-            "index": self.index,
-            "destination": self.destination,
-            "human_destination": self.human_destination,
-            "drop_point_mm": _xy(self.drop_point_mm),
-            "true_drop_point_mm": _xy(self.true_drop_point_mm),
-            "true_radius_mm": _round(self.true_radius_mm),
-            "placed_mm": _xy(self.placed_mm),
-            "placement_error_mm": _round(self.placement_error_mm),
-            "edge_error_mm": _round(self.edge_error_mm),
-            "delivered": self.delivered,
-            "reason": self.reason,
-            "job_time_s": round(self.job_time_s, 2),
-            "tracking_rms_mm": _round(self.tracking_rms_mm),
-            "creep_mm": round(self.creep_mm, 1),
-        }
 
 
 def _outline(polygon: Any) -> list[tuple[float, float]]:
@@ -69,35 +27,6 @@ def _outline(polygon: Any) -> list[tuple[float, float]]:
     if hasattr(polygon, "geoms"):
         polygon = max(polygon.geoms, key=lambda g: g.area)
     return [(float(x), float(y)) for x, y in polygon.exterior.coords]
-
-
-def _xy(point: tuple[float, float] | None) -> dict[str, float] | None:
-    return None if point is None else {"x": round(point[0], 2), "y": round(point[1], 2)}
-
-
-def _round(value: float | None) -> float | None:
-    return None if value is None else round(value, 2)
-
-
-def hardware_report(result: JobResult) -> JobReport:
-    """A job on real hardware: no ground truth, so no errors against it."""
-    return JobReport(
-        index=result.index,
-        destination=result.destination,
-        human_destination=None,
-        drop_point_mm=result.drop_point_mm,
-        true_drop_point_mm=None,
-        true_radius_mm=None,
-        placed_mm=None,
-        placement_error_mm=None,
-        edge_error_mm=None,
-        delivered=result.delivered,
-        reason=result.reason,
-        job_time_s=result.job_time_s,
-        tracking_rms_mm=None,
-        creep_mm=result.creep_mm,
-        dr_path_mm=[(x, y) for _, x, y in result.path_mm],
-    )
 
 
 def _outcome_text(report: JobReport) -> str:

@@ -1,4 +1,8 @@
-"""Assembles a run of delivery jobs: backend, pipeline, edge client, watchdog, runner, report."""
+"""Assembles a run of delivery jobs: backend, pipeline, edge client, watchdog, runner, report.
+
+`run_sim` runs the jobs in the simulated cell (a SimSession with the simulated human and the
+ground truth), `run_jetank` on the real robot; both give a RunOutcome for the table and report.
+"""
 
 from __future__ import annotations
 
@@ -13,12 +17,13 @@ from agv.config import AgvConfig
 from agv.edge_client import EdgeClient
 from agv.hardware.interface import Robot
 from agv.map import CellMap, default_map_path, load_map
-from agv.mission.job import MissionRunner
+from agv.mission.job import JobResult, MissionRunner
 from agv.mission.placement import ArmPlanner
-from agv.mission.session import JobReport, SimSession, hardware_report
+from agv.report import JobReport
 from agv.runtime.latest_frame import LatestFrameReader
 from agv.runtime.watchdog import MotorWatchdog
 from agv.sim.world import SimWorld
+from agv.wiring.sim_session import SimSession
 
 
 @dataclass
@@ -156,6 +161,27 @@ def run_jetank(
         robot.close()
     wall_s = time.perf_counter() - started_s
     return RunOutcome(jobs, cell_map, runner, wall_s, wall_s)
+
+
+def hardware_report(result: JobResult) -> JobReport:
+    """A job on real hardware: no ground truth, so no errors against it."""
+    return JobReport(
+        index=result.index,
+        destination=result.destination,
+        human_destination=None,
+        drop_point_mm=result.drop_point_mm,
+        true_drop_point_mm=None,
+        true_radius_mm=None,
+        placed_mm=None,
+        placement_error_mm=None,
+        edge_error_mm=None,
+        delivered=result.delivered,
+        reason=result.reason,
+        job_time_s=result.job_time_s,
+        tracking_rms_mm=None,
+        creep_mm=result.creep_mm,
+        dr_path_mm=[(x, y) for _, x, y in result.path_mm],
+    )
 
 
 def sim_config_for(config: AgvConfig) -> AgvConfig:
