@@ -174,12 +174,20 @@ def test_shadows_that_would_swallow_the_paper_are_refused(monkeypatch: pytest.Mo
         made("shadow_bands")
 
 
-def test_glare_saturates_spots_but_never_the_paper() -> None:
-    c, base = made("glare"), small_scene()
+@pytest.mark.parametrize("seed", [SEED, SEED + 1])
+def test_glare_saturates_spots_beside_a_marker_but_never_buries_one_or_the_paper(seed: int) -> None:
+    c, base = made("glare", seed), small_scene(seed)
     assert (c.image_bgr == 255).all(axis=2).sum() > 20
     paper = paper_mask(c)
     diff = np.abs(c.image_bgr.astype(int) - base.image_bgr.astype(int)).max(axis=2)
     assert diff[paper].max() <= 3
+    spots = np.array(c.details["spots_px"])
+    assert 2 <= len(spots) <= 3
+    rim_px = np.linalg.norm(c.markers_px[5] - c.markers_px[0]) / 280.0 * 15.0  # 30 mm markers
+    reach = np.hypot(*(c.markers_px[:, None, :] - spots[None, :, :2]).transpose(2, 0, 1))
+    beyond_rim_sigma = (reach - rim_px) / spots[None, :, 2]  # markers x spots
+    assert beyond_rim_sigma.min() >= 0.95  # no marker in a saturated core
+    assert beyond_rim_sigma[:, 0].min() <= 1.7  # the first spot has a marker in its flank
 
 
 def test_blur_kernels_have_their_size() -> None:

@@ -124,10 +124,12 @@ def _high_iso(scene: RemoteScene, rng: np.random.Generator) -> tuple[np.ndarray,
 
 
 def _glare(scene: RemoteScene, rng: np.random.Generator) -> tuple[np.ndarray, dict]:
-    """Two or three specular spots that saturate at their centres: one beside a marker, the rest
-    on the floor; none on the paper (a person would move the lamp)."""
+    """Two or three specular spots that saturate at their centres: one with a marker in its flank
+    (1-1.6 sigma beyond the marker's rim), the rest on the floor. None buries a marker in its
+    saturated core or lights the paper (a person would read the marker, or move the lamp)."""
     s = _scale(scene)
     h, w = scene.camera.height, scene.camera.width
+    rim_px = _marker_radius_px(scene)
     paper = np.zeros((h, w), np.uint8)
     for a in scene.areas.values():
         fill_geometry(paper, a.polygon_mm.buffer(10.0), scene.camera)
@@ -138,11 +140,14 @@ def _glare(scene: RemoteScene, rng: np.random.Generator) -> tuple[np.ndarray, di
             sigma = float(rng.uniform(40.0, 90.0)) * s
             if i == 0:
                 m = scene.markers_px[int(rng.integers(10))]
-                c = m + rng.normal(0.0, 1.0, 2) * sigma
+                toward = float(rng.uniform(0.0, 2.0 * math.pi))
+                reach = rim_px + sigma * float(rng.uniform(1.0, 1.6))
+                c = m + reach * np.array([math.cos(toward), math.sin(toward)])
             else:
                 c = rng.uniform((0.1 * w, 0.1 * h), (0.9 * w, 0.9 * h))
             u, v = int(np.clip(c[0], 0, w - 1)), int(np.clip(c[1], 0, h - 1))
-            if dist[v, u] > 4.0 * sigma:  # no light reaches the paper
+            near = float(np.min(np.hypot(*(scene.markers_px - c).T)))
+            if dist[v, u] > 4.0 * sigma and near >= rim_px + 0.99 * sigma:
                 spots.append((float(c[0]), float(c[1]), sigma))
                 break
     out = scene.image_bgr.copy()
@@ -153,6 +158,15 @@ def _glare(scene: RemoteScene, rng: np.random.Generator) -> tuple[np.ndarray, di
         light = 1.2 * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2.0 * sigma * sigma))
         out[y0:y1, x0:x1] = ph.add_light(out[y0:y1, x0:x1], light)
     return out, {"spots_px": spots}
+
+
+def _marker_radius_px(scene: RemoteScene) -> float:
+    """The markers' radius in pixels (the largest over the ten, from the camera)."""
+    cmap = default_cell_map()
+    r_mm = cmap.marker_diameter_mm / 2.0
+    centres = cmap.markers_mm()
+    rims = scene.camera.project(centres + (r_mm, 0.0))
+    return float(np.max(np.hypot(*(rims - scene.markers_px).T)))
 
 
 IMAGE_CONDITIONS: dict[str, ImageFn] = {
