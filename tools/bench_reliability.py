@@ -8,8 +8,8 @@ target run: zero errors, p99 under 3x the single-request median), then optionall
 clients back to back (--saturate-s: the most the two cores can answer; reported, no target).
 Worker memory (RSS) is read at the start and the end of the target run.
 
-Faults: every robot-side fault scenario of agv.sim.fault_matrix in the simulation, and every
-way the camera can misbehave (agv.sim.faulty_camera) against a live edge server: each with its
+Faults: every robot-side fault scenario of harness.fault_matrix in the simulation, and every
+way the camera can misbehave (harness.faulty_camera) against a live edge server: each with its
 outcome (recovered / safe stop / failed).
 
 Prints tables; with --json the last line is one JSON object with `requests`, `errors`,
@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import requests
+from harness.faulty_camera import FaultyCamera, faulty_camera
 from harness.loadgen import (
     LoadReport,
     Served,
@@ -43,7 +44,6 @@ from harness.loadgen import (
     served,
 )
 
-from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from agv.sim.remote_scene import render_remote_scene
 
 SAFE_OUTCOMES = ("recovered", "safe_stop")
@@ -90,7 +90,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def choose_faults(names: str) -> tuple[list[str], list[str]]:
     """Split --faults into camera modes and robot fault names; KeyError naming unknown ones."""
-    from agv.sim.fault_matrix import FAULTS
+    from harness.fault_matrix import FAULTS
 
     camera_names = {f"edge_camera_{mode}": mode for mode in CAMERA_FAULTS}
     if not names:
@@ -308,8 +308,8 @@ def judge_camera_fault(
 
 
 def robot_faults(names: list[str]) -> list[dict[str, Any]]:
-    """The named robot-side fault scenarios of agv.sim.fault_matrix, in the simulation."""
-    from agv.sim.fault_matrix import run_all
+    """The named robot-side fault scenarios of harness.fault_matrix, in the simulation."""
+    from harness.fault_matrix import run_all
 
     if not names:
         return []

@@ -1,5 +1,5 @@
 """The camera misbehaving, over real HTTP: the edge server on loopback, its camera a faulty
-camera server on loopback (agv.sim.faulty_camera). Each fault gets its own 502/504 JSON error
+camera server on loopback (harness.faulty_camera). Each fault gets its own 502/504 JSON error
 within the configured total timeout, and the next good request succeeds."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from typing import Any
 import pytest
 import requests
 from edge_fixtures import raw_server, render_scene, serve_app, shared_model
+from harness.faulty_camera import FaultyCamera, faulty_camera
 
-from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from edge import create_app
 
 CONNECT_S, READ_S, TOTAL_S = 0.5, 0.6, 1.5

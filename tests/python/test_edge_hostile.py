@@ -25,9 +25,9 @@ import requests
 from edge_fixtures import render_scene, serve_app, shared_model
 from flask import Flask
 from flask.testing import FlaskClient
+from harness.faulty_camera import FaultyCamera, faulty_camera
 from PIL import Image
 
-from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from edge import create_app
 from edge.web.openapi import openapi_document
 

@@ -14,10 +14,10 @@ from typing import Any
 import pytest
 import requests
 from edge_fixtures import render_scene, serve_app, shared_model
+from harness.faulty_camera import FaultyCamera, faulty_camera
 
 from agv.config import AgvConfig, apply_overrides, load_config
 from agv.edge_client import EdgeClient, EdgeClientConfig, EdgeError
-from agv.sim.faulty_camera import FaultyCamera, faulty_camera
 from edge import create_app
 from edge.config import EdgeConfig
 from edge.config import load_config as load_edge_config

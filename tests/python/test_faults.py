@@ -1,4 +1,4 @@
-"""Fault injection in the simulated cell (agv.sim.fault_matrix): each fault's outcome and its
+"""Fault injection in the simulated cell (harness.fault_matrix): each fault's outcome and its
 ground truth (wheels off, robot still, the object placed in its area or still held), the
 judge itself, and the outage proxy in front of the real edge server."""
 
@@ -10,12 +10,12 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 import pytest
 import requests
+from harness import fault_matrix
+from harness.fault_judge import FaultOutcome, JobTruth, judge
+from harness.fault_matrix import FAULTS, EdgeCell
+from harness.outage_proxy import OutageProxy
 
 from agv.edge_client import Delivery
-from agv.sim import fault_matrix
-from agv.sim.fault_judge import FaultOutcome, JobTruth, judge
-from agv.sim.fault_matrix import FAULTS, EdgeCell
-from agv.sim.outage_proxy import OutageProxy
 from agv.sim.world import SimWorld
 
 ALL_FAULTS = {

@@ -1,5 +1,5 @@
-"""Fault injection in the simulated cell (issue 7): each fault a short scenario on one job to
-the nearest destination, judged from the simulation's ground truth (agv.sim.fault_judge).
+"""Fault injection in the simulated cell: each fault a short scenario on one job to
+the nearest destination, judged from the simulation's ground truth (harness.fault_judge).
 
 `FAULTS` maps a fault's name to its scenario; each takes an optional running `EdgeCell` (the
 sim world, its camera server and a real edge server on loopback; the edge faults start their
@@ -31,7 +31,10 @@ from agv.mission.states import MissionState, Transition
 from agv.mission.ticks import WheelCommand
 from agv.sim.config import DriveConfig, OnboardEffects, SimConfig
 from agv.sim.drop_areas import DropAreaTruth
-from agv.sim.fault_judge import (
+from agv.sim.lighting import Lighting
+from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
+from harness.fault_judge import (
     FaultOutcome,
     JobTruth,
     Outcome,
@@ -40,10 +43,7 @@ from agv.sim.fault_judge import (
     placement_error_mm,
     robot_stopped,
 )
-from agv.sim.lighting import Lighting
-from agv.sim.outage_proxy import OutageProxy
-from agv.sim.world import SimWorld
-from agv.wiring.run import build_sim_runner
+from harness.outage_proxy import OutageProxy
 
 DESTINATION = 1  # the nearest destination: the shortest job (about 40 s simulated)
 AREA_SEED = 5
