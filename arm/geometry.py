@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from agv import _core
+from arm import core_binding as _core
 
 _CORE = _core.ArmGeometry()
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-from agv import _core
+from arm import core_binding as _core
 from arm.geometry import ArmGeometry
 
 Elbow = Literal["up", "down", "any"]

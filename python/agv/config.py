@@ -21,7 +21,6 @@ from typing import Any
 import yaml
 
 from agv.edge_client import EdgeClientConfig
-from agv.hardware.jetank.camera import GstCameraConfig
 from agv.sim.config import SimConfig
 from arm.geometry import ArmConfig
 
@@ -175,6 +174,19 @@ class EdgeWaitConfig:
             raise ConfigError(f"edge_wait.total_s={self.total_s} must be a number >= 0")
         if not (math.isfinite(self.retry_period_s) and self.retry_period_s > 0.0):
             raise ConfigError(f"edge_wait.retry_period_s={self.retry_period_s} must be > 0")
+
+
+@dataclass(frozen=True)
+class GstCameraConfig:
+    """Sensor capture mode and the output size the line pipeline wants."""
+
+    sensor_id: int = 0
+    capture_width_px: int = 1280
+    capture_height_px: int = 720
+    capture_fps: int = 30
+    output_width_px: int = 300
+    output_height_px: int = 300
+    flip_method: int = 0
 
 
 @dataclass

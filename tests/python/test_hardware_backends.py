@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from agv.config import AgvConfig, apply_overrides
+from agv.config import AgvConfig, GstCameraConfig, apply_overrides
 from agv.hardware.interface import HardwareError
 from agv.hardware.jetank.backend import make_jetank_robot, open_motor_hat
-from agv.hardware.jetank.camera import GstCamera, GstCameraConfig, gstreamer_pipeline
+from agv.hardware.jetank.camera import GstCamera, gstreamer_pipeline
 from agv.hardware.sim import make_sim_robot
 from agv.mission.placement import ArmPlanner
 from agv.sim.world import SimWorld
@@ -85,13 +85,13 @@ class SilentBus:
 
 def test_missing_motor_driver_is_named_by_its_address() -> None:
     with pytest.raises(HardwareError, match="0x60 on bus 1"):
-        open_motor_hat(AgvConfig(), bus=SilentBus())
+        open_motor_hat(AgvConfig().jetank, bus=SilentBus())
 
 
 def test_jetank_backend_without_hardware_fails_clearly() -> None:
     config = apply_overrides(AgvConfig(), ["jetank.i2c_bus=97"])
     with pytest.raises(HardwareError, match="I2C bus 97"):
-        make_jetank_robot(config)
+        make_jetank_robot(config.jetank, config.arm)
 
 
 class OpenRobot:
@@ -112,7 +112,7 @@ def test_jetank_run_closes_the_robot_when_setup_fails_after_it_opened(
     from agv.wiring import run
 
     robot = OpenRobot()
-    monkeypatch.setattr(backend, "make_jetank_robot", lambda _config: robot)
+    monkeypatch.setattr(backend, "make_jetank_robot", lambda _jetank, _arm: robot)
 
     def no_runner(*_args: object) -> None:
         raise HardwareError("servo bus /dev/ttyTHS1 answered nothing")

@@ -8,17 +8,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from agv.config import AgvConfig
+from agv.config import JetankConfig
 from agv.hardware.interface import HardwareError, Robot
 from agv.hardware.jetank.camera import GstCamera
 from agv.hardware.jetank.motor_hat import MotorChannels, MotorHat
 from agv.hardware.jetank.pca9685 import MODE1, PCA9685
 from agv.hardware.wall_clock import WallClock
+from arm.geometry import ArmConfig
 
 
-def open_motor_hat(config: AgvConfig, bus: Any = None) -> MotorHat:
-    """The motor HAT on I2C bus config.jetank.i2c_bus, reset and stopped."""
-    cfg = config.jetank
+def open_motor_hat(cfg: JetankConfig, bus: Any = None) -> MotorHat:
+    """The motor HAT on I2C bus cfg.i2c_bus, reset and stopped."""
     if bus is None:
         try:
             from smbus2 import SMBus
@@ -47,7 +47,7 @@ def open_motor_hat(config: AgvConfig, bus: Any = None) -> MotorHat:
     return hat
 
 
-def open_servo_arm(config: AgvConfig) -> Any:
+def open_servo_arm(cfg: JetankConfig, arm: ArmConfig) -> Any:
     """The arm's servos on the serial bus (Feetech SCServo protocol, arm.scservo)."""
     from arm.scservo import ScsBus
     from arm.servo_arm import ServoArm
@@ -55,19 +55,18 @@ def open_servo_arm(config: AgvConfig) -> Any:
     try:
         import serial
 
-        port = serial.Serial(config.jetank.servo_port, config.jetank.servo_baud, timeout=0.05)
+        port = serial.Serial(cfg.servo_port, cfg.servo_baud, timeout=0.05)
     except (ImportError, OSError, ValueError) as error:
         raise HardwareError(
-            f"cannot open the servo bus {config.jetank.servo_port} at {config.jetank.servo_baud} "
-            f"baud: {error}"
+            f"cannot open the servo bus {cfg.servo_port} at {cfg.servo_baud} baud: {error}"
         ) from error
-    return ServoArm(ScsBus(port), config.arm)
+    return ServoArm(ScsBus(port), arm)
 
 
-def make_jetank_robot(config: AgvConfig) -> Robot:
+def make_jetank_robot(cfg: JetankConfig, arm_config: ArmConfig) -> Robot:
     """The four parts of the JETANK, opened and checked; HardwareError when one is missing."""
-    wheels = open_motor_hat(config)
-    arm = open_servo_arm(config)
+    wheels = open_motor_hat(cfg)
+    arm = open_servo_arm(cfg, arm_config)
     clock = WallClock()
-    camera = GstCamera(config.jetank.camera, now_s=clock.now_s)
+    camera = GstCamera(cfg.camera, now_s=clock.now_s)
     return Robot(wheels=wheels, camera=camera, arm=arm, clock=clock, name="jetank")

@@ -10,25 +10,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from agv.config import GstCameraConfig
 from agv.hardware.interface import CameraFrame, HardwareError
-
-
-@dataclass(frozen=True)
-class GstCameraConfig:
-    """Sensor capture mode and the output size the line pipeline wants."""
-
-    sensor_id: int = 0
-    capture_width_px: int = 1280
-    capture_height_px: int = 720
-    capture_fps: int = 30
-    output_width_px: int = 300
-    output_height_px: int = 300
-    flip_method: int = 0
 
 
 def gstreamer_pipeline(config: GstCameraConfig) -> str:
