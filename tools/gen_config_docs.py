@@ -110,6 +110,21 @@ class Range:
 # The ranges the robot configuration itself refuses values outside of (dotted keys).
 ROBOT_RANGES: dict[str, Range] = {
     "junction.slip_allowance": Range(0.0, 1.0, hi_open=True),
+    "junction.tape_coverage_prior": Range(0.0, 1.0, lo_open=True),
+    "junction.tape_coverage_weight": Range(0.0, 1.0, lo_open=True),
+    "line_lost.settle_ticks": Range(0.0),
+    # the ROI must lie in the 300 x 300 frame: the bounds hold with the other ROI keys' defaults
+    "line.roi_x_px": Range(0.0, 80.0, text="[0, 300 − roi_width_px]"),
+    "line.roi_y_px": Range(0.0, 210.0, text="[0, 300 − roi_height_px]"),
+    "line.roi_width_px": Range(3.0, 260.0, text="[3, 300 − roi_x_px]"),
+    "line.roi_height_px": Range(3.0, 120.0, text="[3, 300 − roi_y_px]"),
+    "line.erode_iterations": Range(0.0, 50.0),
+    "line.dilate_iterations": Range(0.0, 50.0),
+    "line.min_coverage": Range(0.0, 1.0),
+    "line.max_dark_fraction": Range(0.0, 1.0, lo_open=True),
+    "line.min_contrast": Range(0.0, 255.0),
+    "line.exit_min_run_px": Range(1.0),
+    "line.max_path_width_px": Range(1.0),
     "edge_wait.total_s": Range(0.0),
     "edge_wait.retry_period_s": Range(0.0, lo_open=True),
     "sim.physics_dt_s": Range(0.0, 0.05, lo_open=True),

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 
-from agv.vision import LinePipeline, make_params
+from agv.vision import LineParams, LinePipeline
 from agv.vision.synthetic_frames import FrameKind, FrameSpec, render
 
 
 def main() -> int:
     """Process two synthetic frames and print the observations against the truth."""
-    pipeline = LinePipeline(make_params(erode_iterations=8, dilate_iterations=5))
+    pipeline = LinePipeline(LineParams(erode_iterations=8, dilate_iterations=5))
     for spec in (
         FrameSpec(kind=FrameKind.straight, offset_px=30.0, seed=1),
         FrameSpec(kind=FrameKind.t_junction, offset_px=-10.0, seed=2),

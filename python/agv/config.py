@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from agv._core import LineParams
 from agv.edge_client import EdgeClientConfig
 from agv.sim.config import SimConfig
 from arm.geometry import ArmConfig
@@ -35,6 +36,39 @@ def edge_client_config(environ: Mapping[str, str]) -> EdgeClientConfig:
 
 class ConfigError(ValueError):
     """A configuration file or override is invalid; the message names the key and the value."""
+
+
+_LINE = LineParams()  # the C++ pipeline's defaults: written once, in line_params.hpp
+
+
+@dataclass
+class LineConfig:
+    """The onboard line pipeline (C++ LineParams; defaults the original demo's): 3x3 blur,
+    erosions and dilations, then Otsu's dark class in a region of interest of the frame."""
+
+    roi_x_px: int = _LINE.roi_x_px  # left edge of the region of interest (ROI)
+    roi_y_px: int = _LINE.roi_y_px  # top (far) edge of the ROI, below the fisheye's horizon
+    roi_width_px: int = _LINE.roi_width_px  # width of the ROI
+    roi_height_px: int = _LINE.roi_height_px  # height of the ROI
+    erode_iterations: int = _LINE.erode_iterations  # 3x3 erosions (widen the dark path)
+    dilate_iterations: int = _LINE.dilate_iterations  # 3x3 dilations (narrow it again)
+    min_coverage: float = _LINE.min_coverage  # least dark fraction of the ROI that is a path
+    # more dark than this is the floor split off a glare spot: split again with Otsu, else the
+    # view is unusable (no path, no terminal)
+    max_dark_fraction: float = _LINE.max_dark_fraction  # most of the ROI a path covers; 1 = off
+    min_contrast: float = _LINE.min_contrast  # least light minus dark class mean, grey levels
+    exit_min_run_px: int = _LINE.exit_min_run_px  # dark run on an ROI edge: the path leaves
+    max_path_width_px: int = _LINE.max_path_width_px  # wider dark rows hold a branch
+
+    def __post_init__(self) -> None:
+        try:
+            self.to_params().validate()
+        except ValueError as error:
+            raise ConfigError(str(error).replace("LineParams.", "line.", 1)) from None
+
+    def to_params(self) -> LineParams:
+        """The pipeline's parameters (the frame size: the C++ default, the cameras' size)."""
+        return LineParams(**dataclasses.asdict(self))
 
 
 @dataclass
@@ -64,7 +98,6 @@ class ControlConfig:
     # shipped camera and pipeline, test_mission_curve.py); 0 = no curve reference/feed-forward.
     curve_lookahead_mm: float = 120.0
     curve_lateral_mm_per_error: float = 90.0
-    max_path_coverage: float = 0.6  # a darker ROI is glare fooling Otsu, not tape (tape: 0.2-0.35)
 
 
 @dataclass
@@ -99,6 +132,9 @@ class JunctionConfig:
     terminal_lookahead_mm: float = 89.8  # tape end ahead of the track centre when the ROI empties
     terminal_frames: int = 3
     dark_ahead_factor: float = 1.3  # near a terminal, more dark than the tape had: drop area
+    # the tape's own coverage of the ROI, a running mean taken before the terminal's window
+    tape_coverage_prior: float = 0.2  # the running mean's starting value
+    tape_coverage_weight: float = 0.2  # each frame's weight in the running mean
     terminal_blind_mm: float = 30.0  # the last stretch before the stop is driven blind
     dr_stop_margin_mm: float = 4.0  # no terminal this far past its place: stop by dead reckoning
 
@@ -107,6 +143,10 @@ class JunctionConfig:
             raise ConfigError(
                 f"junction.slip_allowance={self.slip_allowance} must be a fraction in [0, 1)"
             )
+        for name in ("tape_coverage_prior", "tape_coverage_weight"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 < value <= 1.0):
+                raise ConfigError(f"junction.{name}={value} must be a fraction in (0, 1]")
 
 
 @dataclass
@@ -135,6 +175,11 @@ class LineLostConfig:
     lost_frames: int = 8
     search_angle_rad: float = math.radians(30.0)
     search_rate_rad_s: float = 0.4
+    settle_ticks: int = 5  # standing still before the search turns
+
+    def __post_init__(self) -> None:
+        if self.settle_ticks < 0:
+            raise ConfigError(f"line_lost.settle_ticks={self.settle_ticks} must be >= 0")
 
 
 @dataclass
@@ -230,6 +275,7 @@ class AgvConfig:
 
     run: RunConfig = field(default_factory=RunConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
+    line: LineConfig = field(default_factory=LineConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     junction: JunctionConfig = field(default_factory=JunctionConfig)
     turn: TurnConfig = field(default_factory=TurnConfig)

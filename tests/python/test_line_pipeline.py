@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from agv import _core
-from agv.vision import CodePath, JunctionType, LineParams, LinePipeline, make_params
+from agv.vision import CodePath, JunctionType, LineParams, LinePipeline, process_reference
 from agv.vision import synthetic_frames as sf
-from agv.vision.line_follower import process_reference
 
 FRAMES_PER_KIND = 25
 JUNCTION_OF = {
@@ -93,8 +92,8 @@ def test_brightness_changes_keep_the_centre(pipeline: LinePipeline):
 def test_fast_equals_the_plain_full_frame_version():
     variants = [
         LineParams(),
-        make_params(erode_iterations=2, dilate_iterations=7),
-        make_params(roi_x_px=0, roi_y_px=210, roi_width_px=300, roi_height_px=90),
+        LineParams(erode_iterations=2, dilate_iterations=7),
+        LineParams(roi_x_px=0, roi_y_px=210, roi_width_px=300, roi_height_px=90),
     ]
     for params in variants:
         fast = LinePipeline(params)
@@ -140,7 +139,7 @@ def is_right(obs: _core.LineObservation, frame: sf.SyntheticFrame) -> bool:
 @pytest.mark.parametrize("kind", list(sf.FrameKind))
 def test_glare_keeps_the_centre_within_2px_and_the_class(pipeline: LinePipeline, kind):
     """A saturated glare spot no longer fools Otsu; plain Otsu (max_dark_fraction 1) it does."""
-    plain = LinePipeline(make_params(max_dark_fraction=1.0))
+    plain = LinePipeline(LineParams(max_dark_fraction=1.0))
     rng = np.random.default_rng(200 + list(sf.FrameKind).index(kind))
     frames = [sf.render(sf.with_glare(rng, sf.random_spec(rng, kind))) for _ in range(12)]
     for frame in frames:
@@ -155,7 +154,7 @@ def test_glare_alone_is_an_unusable_view_not_a_path_of_95_percent(pipeline: Line
     """Floor and glare alone look like tape filling the view: neither path nor terminal."""
     spec = sf.FrameSpec(kind=sf.FrameKind.terminal, brightness=0.7, glare_radius_px=25.0, seed=5)
     frame = sf.render(spec)
-    plain = LinePipeline(make_params(max_dark_fraction=1.0)).process(frame.image)
+    plain = LinePipeline(LineParams(max_dark_fraction=1.0)).process(frame.image)
     assert plain.path_found and plain.coverage > 0.9  # the reported failure
     obs = pipeline.process(frame.image)
     assert not obs.path_found and not obs.terminal
@@ -193,7 +192,7 @@ def test_binary_roi_is_the_thresholded_roi(pipeline: LinePipeline):
 
 
 def test_binary_roi_is_all_light_before_the_first_frame():
-    binary = LinePipeline(make_params(roi_width_px=64, roi_height_px=32)).binary_roi()
+    binary = LinePipeline(LineParams(roi_width_px=64, roi_height_px=32)).binary_roi()
     assert binary.shape == (32, 64) and not binary.any()
 
 
@@ -207,24 +206,19 @@ def test_overlay_is_a_drawn_copy(pipeline: LinePipeline):
 
 def test_params_validation_names_the_bad_value():
     with pytest.raises(ValueError, match=r"dilate_iterations = -1"):
-        LinePipeline(_bad(dilate_iterations=-1))
+        LinePipeline(LineParams(dilate_iterations=-1))
     with pytest.raises(ValueError, match=r"roi_y_px = 250"):
-        make_params(roi_y_px=250)
+        LineParams(roi_y_px=250).validate()
     with pytest.raises(ValueError, match=r"max_dark_fraction = 0 is invalid"):
-        make_params(max_dark_fraction=0.0)
-    with pytest.raises(ValueError, match=r"no field 'roi_depth_px'"):
-        make_params(roi_depth_px=3)
+        process_reference(np.zeros((300, 300), np.uint8), LineParams(max_dark_fraction=0.0))
+    with pytest.raises(TypeError, match=r"roi_depth_px=3"):
+        LineParams(roi_depth_px=3)  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match=r"roi_x_px=1.5"):
+        LineParams(roi_x_px=1.5)  # type: ignore[arg-type]
     pipeline = LinePipeline()
     with pytest.raises(ValueError, match="min_coverage"):
-        pipeline.params = _bad(min_coverage=1.5)
+        pipeline.params = LineParams(min_coverage=1.5)
     assert pipeline.params.min_coverage == LineParams().min_coverage
-
-
-def _bad(**fields: float) -> LineParams:
-    params = LineParams()
-    for name, value in fields.items():
-        setattr(params, name, value)
-    return params
 
 
 def test_synthetic_truth_uses_the_pipelines_default_roi():
@@ -257,7 +251,7 @@ def _fields(obs: object) -> tuple[object, ...]:
 
 def test_portable_code_path_gives_identical_results():
     """The non-AVX2 code (what a CPU without AVX2 runs) equals the best path, bit for bit."""
-    variants = [LineParams(), make_params(roi_x_px=263, roi_width_px=37, roi_y_px=0)]
+    variants = [LineParams(), LineParams(roi_x_px=263, roi_width_px=37, roi_y_px=0)]
     found = 0
     for params in variants:
         best, portable = LinePipeline(params), LinePipeline(params)
@@ -274,4 +268,4 @@ def test_portable_code_path_gives_identical_results():
 
 def test_an_roi_offset_near_int_max_is_refused_with_every_digit():
     with pytest.raises(ValueError, match=r"roi_x_px = 2147483547 is invalid"):
-        make_params(roi_x_px=2**31 - 101)
+        LineParams(roi_x_px=2**31 - 101).validate()

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from agv.control import Pid, PidParameters, PidStatus, make_pid, mix_wheels
+from agv.control import Pid, PidParameters, PidStatus, mix_wheels
 
 DT = 1.0 / 30.0
 
@@ -39,7 +39,7 @@ def test_derivative_is_time_step_aware() -> None:
 
 
 def test_integral_and_windup_bound() -> None:
-    pid = make_pid(kp=0.0, kd=0.0, ki=1.0, integral_limit=0.3)
+    pid = Pid(PidParameters(kp=0.0, kd=0.0, ki=1.0, integral_limit=0.3))
     outputs = [pid.update(1.0, DT) for _ in range(100)]
     assert outputs[:3] == pytest.approx([0.3, 0.3, 0.3])
     assert max(outputs) == pytest.approx(0.3)
@@ -56,7 +56,7 @@ def test_output_clamped_and_terms_reported() -> None:
 
 
 def test_bad_time_step_is_safe() -> None:
-    pid = make_pid(ki=1.0)
+    pid = Pid(PidParameters(ki=1.0))
     pid.update(0.2, DT)
     for dt in (0.0, -0.1, math.nan):
         out, status = pid.update_measured(0.0, -0.1, dt)
@@ -83,8 +83,18 @@ def test_reset() -> None:
     ],
 )
 def test_bad_parameters_raise_naming_the_value(kwargs: dict[str, float], name: str) -> None:
-    with pytest.raises(ValueError, match=name):
+    with pytest.raises(ValueError, match=rf"PidParameters\.{name} = "):
         Pid(PidParameters(**kwargs))
+    with pytest.raises(ValueError, match=rf"PidParameters\.{name} = "):
+        PidParameters(**kwargs).validate()
+
+
+def test_keyword_defaults_are_the_cores() -> None:
+    """Keywords left out keep the C++ struct's defaults; positional values are refused."""
+    p = PidParameters(ki=0.5)
+    assert (p.kp, p.ki, p.kd, p.output_min, p.output_max) == (1.0, 0.5, 1.0, -1.0, 1.0)
+    with pytest.raises(TypeError):
+        PidParameters(1.0)  # type: ignore[misc]
 
 
 def test_mix_wheels() -> None:

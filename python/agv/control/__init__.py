@@ -1,5 +1,5 @@
 """Control of the tracked base: PID and wheel mixing (C++ core)."""
 
-from agv.control.pid import Pid, PidOutput, PidParameters, PidStatus, make_pid, mix_wheels
+from agv.control.pid import Pid, PidOutput, PidParameters, PidStatus, mix_wheels
 
-__all__ = ["Pid", "PidOutput", "PidParameters", "PidStatus", "make_pid", "mix_wheels"]
+__all__ = ["Pid", "PidOutput", "PidParameters", "PidStatus", "mix_wheels"]

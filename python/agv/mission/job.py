@@ -24,6 +24,7 @@ from agv.mission.ticks import STOP, Behaviour, MissionAbortError, TickInput, Whe
 from agv.mission.turns import settle, turn_to_line
 from agv.runtime.rate_loop import FixedRateLoop, LoopStats
 from agv.runtime.watchdog import MotorWatchdog
+from agv.vision import LineObservation, LinePipeline
 
 LOG = logging.getLogger("agv.mission")
 
@@ -73,7 +74,7 @@ class MissionRunner:
         config: AgvConfig,
         cell_map: CellMap,
         edge: DeliverySource,
-        pipeline: Any,
+        pipeline: LinePipeline,
         arm: ArmPlanner,
         frame_source: Callable[[float], Any],
         edge_latency_s: float | None = None,
@@ -338,11 +339,10 @@ class MissionRunner:
             self.loop_stats.merge(loop.stats)
         return outcome.get("value")
 
-    def _observe(self, frame: Any) -> Any:
-        """The pipeline's observation of a frame (a glare-split "path" is no path)."""
-        observation = self.pipeline.process(frame.image_bgr)
-        plausible_path(observation, self.config.control.max_path_coverage)
-        return observation
+    def _observe(self, frame: Any) -> LineObservation:
+        """The pipeline's observation of a frame (a glare-split view is no path and no terminal:
+        line.max_dark_fraction)."""
+        return self.pipeline.process(frame.image_bgr)
 
     def _camera_lost(self, ctx: DriveContext, tick: TickInput, command: WheelCommand) -> str:
         """The abort reason when the camera went silent in a motion: how long, in which phase."""
@@ -373,14 +373,6 @@ def _start_heading_rad(leg: Leg) -> float:
     """The heading of a leg's first segment."""
     d = leg.polyline_mm[1] - leg.polyline_mm[0]
     return math.atan2(float(d[1]), float(d[0]))
-
-
-def plausible_path(observation: Any, max_coverage: float) -> None:
-    """A "path" darker than most of the ROI is Otsu splitting off a glare spot: no path, and
-    no terminal either (the view is unusable, not empty)."""
-    if observation.path_found and observation.coverage > max_coverage:
-        observation.path_found = False
-        observation.terminal = False
 
 
 __all__ = ["STOP", "JobResult", "MissionRunner", "TickInput", "TickRecord"]

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from agv.config import ControlConfig, VehicleConfig
+from agv.control import Pid, PidParameters, mix_wheels
 from agv.mission.ticks import WheelCommand
 
 
@@ -12,13 +11,11 @@ class LineFollower:
     """Steering u = gain x PID(error); tracks = mix(base speed, u), clamped to [-1, 1]."""
 
     def __init__(self, control: ControlConfig, vehicle: VehicleConfig) -> None:
-        from agv import _core
-
-        params = _core.PidParameters()
-        params.kp, params.ki, params.kd = control.kp, control.ki, control.kd
-        params.nominal_dt_s = 1.0 / control.rate_hz
-        self._core = _core
-        self._pid: Any = _core.Pid(params)
+        self._pid = Pid(
+            PidParameters(
+                kp=control.kp, ki=control.ki, kd=control.kd, nominal_dt_s=1.0 / control.rate_hz
+            )
+        )
         self._gain = control.steer_gain_cmd
         self._limit = control.steer_limit_cmd
         self._top_speed_mm_s = vehicle.top_speed_mm_s
@@ -37,21 +34,19 @@ class LineFollower:
         On a curve the PID acts on the error minus the one the tape itself shows from on it
         (reference_error), and the turn rate the curve needs, speed x curvature, is fed forward.
         """
-        u = self._gain * float(self._pid.update(error - reference_error, dt_s))
+        u = self._gain * self._pid.update(error - reference_error, dt_s)
         # tracks differing by b * curvature * track_width turn at speed x curvature (u = half)
         base = speed_mm_s / self._top_speed_mm_s
         u += 0.5 * base * curvature_per_mm * self._track_width_mm
         u = max(-self._limit, min(self._limit, u))
-        left, right = self._core.mix_wheels(base, u, 1.0)
-        return WheelCommand(float(left), float(right))
+        left, right = mix_wheels(base, u, 1.0)
+        return WheelCommand(left, right)
 
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
         """New PID gains from the next update on (a fresh PID: its history restarts)."""
-        old = self._pid.parameters
-        params = self._core.PidParameters()
-        params.nominal_dt_s = old.nominal_dt_s
+        params = self._pid.parameters  # a copy: the other parameters stay
         params.kp, params.ki, params.kd = kp, ki, kd
-        self._pid = self._core.Pid(params)
+        self._pid = Pid(params)
 
     def straight(self, speed_mm_s: float, look: bool = True) -> WheelCommand:
         """Both tracks at the same speed (blind segments over junctions and terminals)."""

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -31,6 +30,7 @@ from agv.mission.ticks import (
     frame_overdue,
 )
 from agv.mission.turns import search_line, settle, turn_to_line
+from agv.vision import JunctionType, LineObservation
 
 
 @dataclass
@@ -113,11 +113,11 @@ def follow_leg(ctx: DriveContext, leg: Leg) -> Behaviour:
     return None
 
 
-def _junction_seen(observation: Any, step: RouteStep) -> bool:
+def _junction_seen(observation: LineObservation | None, step: RouteStep) -> bool:
     """The frame shows a junction that has the exit the planned action needs."""
     if observation is None or not observation.path_found:
         return False
-    if str(observation.junction).rsplit(".", 1)[-1] == "none":
+    if observation.junction == JunctionType.none:
         return False
     if step.action == Action.LEFT:
         return bool(observation.left_exit)
@@ -206,8 +206,8 @@ class _Follow:
 def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
     """Stop, search for the line; abort the job safely when it stays lost."""
     ctx.change(MissionState.SEARCH, f"no path for {follow.lost_frames} frames")
-    yield from settle(5)
     lost = ctx.config.line_lost
+    yield from settle(lost.settle_ticks)
     turn = ctx.config.turn
     found = yield from search_line(
         lost.search_angle_rad,
@@ -372,7 +372,8 @@ def _to_terminal(
     follow = _Follow(ctx, leg, reference)
     first_seen_travelled_mm: float | None = None
     first_seen_speed_mm_s = 0.0
-    tape_coverage = 0.2  # running mean of what the tape alone covers, before the end's window
+    # running mean of what the tape alone covers, before the end's window
+    tape_coverage = cfg.junction.tape_coverage_prior
     while True:
         tick: TickInput = yield follow.command
         to_go_mm = leg.length_mm - (tick.travelled_mm - s_origin)
@@ -406,7 +407,7 @@ def _to_terminal(
         dark_ahead = False
         if obs is not None and obs.path_found:
             if not near:
-                tape_coverage += 0.2 * (float(obs.coverage) - tape_coverage)
+                tape_coverage += cfg.junction.tape_coverage_weight * (obs.coverage - tape_coverage)
             dark_ahead = near and (
                 obs.coverage > cfg.junction.dark_ahead_factor * tape_coverage
                 or bool(obs.left_exit or obs.right_exit)

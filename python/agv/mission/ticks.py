@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agv.mission.dead_reckoning import Pose
+from agv.vision import LineObservation
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class TickInput:
 
     t_s: float
     dt_s: float
-    observation: Any  # agv._core.LineObservation | None
+    observation: LineObservation | None
     pose: Pose
     travelled_mm: float
     no_frame_s: float = 0.0

@@ -6,7 +6,7 @@ from agv.vision.line_follower import (
     LineObservation,
     LineParams,
     LinePipeline,
-    make_params,
+    process_reference,
 )
 
 __all__ = [
@@ -15,5 +15,5 @@ __all__ = [
     "LineObservation",
     "LineParams",
     "LinePipeline",
-    "make_params",
+    "process_reference",
 ]

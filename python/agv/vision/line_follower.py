@@ -1,4 +1,8 @@
-"""Python front of the C++ line pipeline (agv._core): re-exports and a keyword constructor."""
+"""Python front of the C++ line pipeline (agv._core): its types, under one import.
+
+LineParams(**fields) is a keyword constructor whose defaults are the C++ struct's; the robot's
+configuration builds it from `AgvConfig.line` (agv.config.LineConfig.to_params).
+"""
 
 from __future__ import annotations
 
@@ -17,24 +21,5 @@ __all__ = [
     "LineObservation",
     "LineParams",
     "LinePipeline",
-    "make_params",
     "process_reference",
 ]
-
-_FIELDS = tuple(name for name in dir(LineParams()) if not name.startswith("_"))
-
-
-def make_params(**fields: float) -> LineParams:
-    """LineParams with the given fields changed; unknown names and bad values raise ValueError,
-    values of the wrong type (a float for an int field, an int beyond 32 bits) TypeError."""
-    params = LineParams()
-    for name, value in fields.items():
-        if name not in _FIELDS or callable(getattr(params, name)):
-            raise ValueError(f"LineParams has no field {name!r} (fields: {', '.join(_FIELDS)})")
-        try:
-            setattr(params, name, value)
-        except TypeError:
-            kind = "a 32-bit int" if isinstance(getattr(params, name), int) else "a float"
-            raise TypeError(f"LineParams.{name} = {value!r} must be {kind}") from None
-    params.validate()
-    return params

@@ -15,9 +15,12 @@ from enum import StrEnum
 import cv2
 import numpy as np
 
-FRAME_SIZE_PX = 300
-ROI_Y_PX = 180  # LineParams' default ROI rows: the truth is given at their middle row
-ROI_HEIGHT_PX = 90
+from agv.vision.line_follower import LineParams
+
+_PIPELINE = LineParams()  # the pipeline's default frame and ROI; the truth is at the ROI's middle
+FRAME_SIZE_PX = _PIPELINE.image_width_px  # square frames
+ROI_Y_PX = _PIPELINE.roi_y_px
+ROI_HEIGHT_PX = _PIPELINE.roi_height_px
 ROI_MID_Y_PX = ROI_Y_PX + (ROI_HEIGHT_PX - 1) / 2.0
 AXIS_X_PX = (FRAME_SIZE_PX - 1) / 2.0  # the image's vertical axis (pixel centres at integers)
 
@@ -137,11 +140,6 @@ def frame_set(
     """count frames cycling through kinds, reproducible from seed."""
     rng = np.random.default_rng(seed)
     return [render(random_spec(rng, kinds[i % len(kinds)])) for i in range(count)]
-
-
-def with_kind(spec: FrameSpec, kind: FrameKind) -> FrameSpec:
-    """The same scene with another kind."""
-    return replace(spec, kind=kind)
 
 
 def _truth(spec: FrameSpec) -> float:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agv.config import AgvConfig
+from agv.config import AgvConfig, LineConfig
 from agv.edge_client import EdgeClient
 from agv.hardware.interface import Robot
 from agv.map import CellMap, default_map_path, load_map
@@ -23,6 +23,7 @@ from agv.report import JobReport
 from agv.runtime.latest_frame import LatestFrameReader
 from agv.runtime.watchdog import MotorWatchdog
 from agv.sim.world import SimWorld
+from agv.vision import LinePipeline
 from agv.wiring.sim_session import SimSession
 
 
@@ -47,11 +48,9 @@ class RunOutcome:
         }
 
 
-def make_pipeline() -> Any:
-    """The C++ line pipeline with the demo's parameters."""
-    from agv import _core
-
-    return _core.LinePipeline(_core.LineParams())
+def make_pipeline(line: LineConfig) -> LinePipeline:
+    """The C++ line pipeline with the configuration's line section."""
+    return LinePipeline(line.to_params())
 
 
 def make_runner(
@@ -73,7 +72,7 @@ def make_runner(
         config,
         cell_map,
         edge,
-        make_pipeline(),
+        make_pipeline(config.line),
         planner,
         frame_source,
         edge_latency_s,
