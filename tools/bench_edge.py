@@ -12,7 +12,7 @@ JPEG, widths, the camera on the other side, a covered marker) over real HTTP to 
 served on loopback; one table row per condition, and with --json one object last with the
 numbers per condition (conditions.<name>) and overall (the rules: harness/condition_scores.py).
 Usage: python tools/bench_edge.py [--scenes 100] [--seed 1000] [--json] [--warmup 2]
-       python tools/bench_edge.py --conditions all [--scenes 24] [--threshold 0.5] [--json]
+       python tools/bench_edge.py --conditions all [--scenes 20] [--threshold 0.5] [--json]
 """
 
 from __future__ import annotations
@@ -202,7 +202,7 @@ def print_table(s: dict[str, Any]) -> None:
         print(f"  scene {f}")
 
 
-CONDITION_SCENES = 24  # per condition: all 22 conditions in 5-10 minutes on 2 shared cores
+CONDITION_SCENES = 20  # per condition: 440 requests, about 16 s CPU per scene for all 22
 
 
 @contextmanager

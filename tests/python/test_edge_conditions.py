@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from harness import conditions as cond
 from harness import photometric as ph
+from harness import shadows
 from harness.condition_scores import is_wrong, markers_all_found, score_answer
 from harness.shadows import fill_geometry, paper_margin_grey
 
@@ -168,8 +169,8 @@ def test_shadows_keep_the_paper_25_levels_darker_than_the_shadowed_floor(name: s
 
 
 def test_shadows_that_would_swallow_the_paper_are_refused(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(cond, "SHADOW_DARKENING", (0.85, 0.9))
-    monkeypatch.setattr(cond, "SHADOW_ATTEMPTS", 3)
+    monkeypatch.setattr(shadows, "SHADOW_DARKENING", (0.85, 0.9))
+    monkeypatch.setattr(shadows, "SHADOW_ATTEMPTS", 3)
     with pytest.raises(cond.ShadowContrastError, match="needs 25"):
         made("shadow_bands")
 

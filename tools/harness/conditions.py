@@ -34,20 +34,10 @@ from agv.sim.remote_scene import (
     scene_texture,
 )
 from harness import photometric as ph
-from harness.shadows import Band, Blob, fill_geometry, gain_map, paper_margin_grey
+from harness.condition_errors import ConditionError, ShadowContrastError
+from harness.shadows import PAPER_MARGIN_MIN_GREY, fill_geometry, shadowed
 
 JPEG_QUALITY = 90  # as the renderer encodes
-PAPER_MARGIN_MIN_GREY = 25.0  # a person tells paper from shadowed floor at this margin or more
-SHADOW_DARKENING = (0.40, 0.50)
-SHADOW_ATTEMPTS = 25
-
-
-class ConditionError(ValueError):
-    """An unknown condition name, or a condition that cannot be made for this scene."""
-
-
-class ShadowContrastError(ConditionError):
-    """No shadow placement kept the paper clearly darker than the shadowed floor around it."""
 
 
 @dataclass(frozen=True)
@@ -65,6 +55,18 @@ class ConditionScene:
 
 
 ImageFn = Callable[[RemoteScene, np.random.Generator], tuple[np.ndarray, dict[str, object]]]
+
+
+__all__ = [
+    "CONDITIONS",
+    "PAPER_MARGIN_MIN_GREY",
+    "ConditionError",
+    "ConditionScene",
+    "ShadowContrastError",
+    "condition_rng",
+    "make_condition",
+    "parse_conditions",
+]
 
 
 def _scale(scene: RemoteScene) -> float:
@@ -347,92 +349,3 @@ def _finger_mm(centre_mm: np.ndarray, outward: np.ndarray, r_mm: float) -> Polyg
     bar = bar.buffer(-0.3 * r_mm).buffer(0.3 * r_mm)
     bar = affinity.rotate(bar, math.atan2(outward[1], outward[0]), origin=(0, 0), use_radians=True)
     return affinity.translate(bar, float(centre_mm[0]), float(centre_mm[1]))
-
-
-def shadowed(scene: RemoteScene, rng: np.random.Generator, kind: str) -> tuple[np.ndarray, dict]:
-    """Shadows of 40-50 % across a marker and a drop area's outline (kind "bands" or "blobs"),
-    drawn again until every area's paper stays PAPER_MARGIN_MIN_GREY darker than the darkest
-    shadowed floor around it; ShadowContrastError if no draw does."""
-    if kind not in ("bands", "blobs"):
-        raise ConditionError(f"unknown shadow kind {kind!r} (bands, blobs)")
-    best = -math.inf
-    for attempt in range(SHADOW_ATTEMPTS):
-        shadows = _bands(scene, rng) if kind == "bands" else _blobs(scene, rng)
-        gain = gain_map(scene.camera.width, scene.camera.height, shadows)
-        image = ph.shade(scene.image_bgr, gain)
-        margins = {
-            k: paper_margin_grey(image, scene.image_bgr, scene.camera, a)
-            for k, a in scene.areas.items()
-        }
-        worst = min(margins.values())
-        if worst >= PAPER_MARGIN_MIN_GREY:
-            details = {"shadows": len(shadows), "attempt": attempt, "paper_margin_grey": worst}
-            return image, details | {"darkening": [round(sh.darkening, 3) for sh in shadows]}
-        best = max(best, worst)
-    raise ShadowContrastError(
-        f"seed {scene.seed}: shadow {kind} left the paper at best {best:.1f} grey levels darker "
-        f"than the floor around it in {SHADOW_ATTEMPTS} draws (needs {PAPER_MARGIN_MIN_GREY})"
-    )
-
-
-def _outline_point(scene: RemoteScene, rng: np.random.Generator) -> np.ndarray:
-    """A random point (px) on a random drop area's outline."""
-    area = scene.areas[sorted(scene.areas)[int(rng.integers(len(scene.areas)))]]
-    poly = area.polygon_mm
-    geom = poly if isinstance(poly, Polygon) else max(poly.geoms, key=lambda g: g.area)
-    ring = geom.exterior
-    p = ring.interpolate(float(rng.uniform(0.0, ring.length)))
-    return scene.camera.project(np.array([[p.x, p.y]]))[0]
-
-
-def _bands(scene: RemoteScene, rng: np.random.Generator) -> list[Band | Blob]:
-    """Two bands: one through a drop area's outline and a marker, one through another marker."""
-    s = _scale(scene)
-    a = _outline_point(scene, rng)
-    m = scene.markers_px[int(rng.integers(10))]
-    first = float(math.atan2(m[1] - a[1], m[0] - a[0]))
-    m2 = scene.markers_px[int(rng.integers(10))]
-    points = [(a, first), (m2, float(rng.uniform(0.0, math.pi)))]
-    return [
-        Band(
-            (float(p[0]), float(p[1])),
-            angle,
-            float(rng.uniform(120.0, 260.0)) * s,
-            float(rng.uniform(15.0, 45.0)) * s,
-            float(rng.uniform(*SHADOW_DARKENING)),
-        )
-        for p, angle in points
-    ]
-
-
-def _lobes(rng: np.random.Generator) -> tuple[tuple[float, float], ...]:
-    """Amplitude and phase of the 2nd and 3rd harmonics of a blob's outline."""
-    return tuple((float(rng.uniform(0.0, 0.12)), float(rng.uniform(0, 2 * math.pi))) for _ in "ab")
-
-
-def _blobs(scene: RemoteScene, rng: np.random.Generator) -> list[Band | Blob]:
-    """Three blobs: one on a drop area's outline, one whose edge crosses a marker, one anywhere
-    on the cell."""
-    s = _scale(scene)
-    h, w = scene.camera.height, scene.camera.width
-    radii = [float(rng.uniform(150.0, 280.0)) * s for _ in range(3)]
-    radii_px = [(r, r * float(rng.uniform(0.6, 1.0))) for r in radii]
-    m = scene.markers_px[int(rng.integers(10))]
-    toward = float(rng.uniform(0.0, 2.0 * math.pi))
-    off = radii_px[1][1] * float(rng.uniform(0.4, 1.0))  # the marker inside or on the edge
-    centres = [
-        _outline_point(scene, rng),
-        m + off * np.array([math.cos(toward), math.sin(toward)]),
-        rng.uniform((0.15 * w, 0.3 * h), (0.85 * w, 0.8 * h)),
-    ]
-    return [
-        Blob(
-            (float(c[0]), float(c[1])),
-            r,
-            float(rng.uniform(0.0, math.pi)),
-            _lobes(rng),
-            float(rng.uniform(20.0, 60.0)) * s,
-            float(rng.uniform(*SHADOW_DARKENING)),
-        )
-        for c, r in zip(centres, radii_px, strict=True)
-    ]

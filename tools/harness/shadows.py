@@ -1,6 +1,7 @@
 """Soft shadows over a rendered scene (bands and blobs with a penumbra, placed across the markers
 and the drop areas' outlines) and the rule that keeps them fair: a person still tells the paper
-from the floor when the paper stays clearly darker than the darkest shadowed floor around it.
+from the floor when the paper stays clearly darker than the darkest shadowed floor around it
+(PAPER_MARGIN_MIN_GREY grey levels); `shadowed` draws again until the rule holds.
 
 The masks are the truth polygons projected through the scene's camera; the floor around an area
 is a ring 8-40 mm outside it, minus whatever is as dark as paper in the unshadowed image (tape,
@@ -9,6 +10,7 @@ marker quadrants, other areas).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -20,12 +22,18 @@ from shapely.geometry.base import BaseGeometry
 
 from agv.sim.cameras import PinholeCamera
 from agv.sim.drop_areas import DropAreaTruth
+from agv.sim.remote_scene import FULL_WIDTH_PX, RemoteScene
+from harness.condition_errors import ConditionError, ShadowContrastError
+from harness.photometric import shade
 
 GAIN_MAP_STEP_PX = 4  # shadows are smooth: their gain is computed on a 4x coarser grid
 RING_MM = (8.0, 40.0)  # the floor "around" an area: this far outside its outline
 PAPER_INSET_MM = 3.0  # the paper's blended edge is left out of its grey level
 FLOOR_RATIO = 2.5  # unshadowed pixels this many times the paper's median grey are floor
 SMOOTH_MM = 2.0  # grey levels are compared after a box blur of about this size (sensor noise)
+PAPER_MARGIN_MIN_GREY = 25.0  # a person tells paper from shadowed floor at this margin or more
+SHADOW_DARKENING = (0.40, 0.50)
+SHADOW_ATTEMPTS = 25
 
 
 @dataclass(frozen=True)
@@ -149,3 +157,92 @@ def paper_margin_grey(
         raise ValueError(f"destination {area.destination}: only {floor.sum()} floor pixels")
     grey = smoothed_grey(shadowed_bgr, camera)
     return float(np.percentile(grey[floor], 5) - np.percentile(grey[paper], 95))
+
+
+def shadowed(scene: RemoteScene, rng: np.random.Generator, kind: str) -> tuple[np.ndarray, dict]:
+    """Shadows of 40-50 % across a marker and a drop area's outline (kind "bands" or "blobs"),
+    drawn again until every area's paper stays PAPER_MARGIN_MIN_GREY darker than the darkest
+    shadowed floor around it; ShadowContrastError if no draw does."""
+    if kind not in ("bands", "blobs"):
+        raise ConditionError(f"unknown shadow kind {kind!r} (bands, blobs)")
+    best = -math.inf
+    for attempt in range(SHADOW_ATTEMPTS):
+        shadows = _bands(scene, rng) if kind == "bands" else _blobs(scene, rng)
+        gain = gain_map(scene.camera.width, scene.camera.height, shadows)
+        image = shade(scene.image_bgr, gain)
+        margins = {
+            k: paper_margin_grey(image, scene.image_bgr, scene.camera, a)
+            for k, a in scene.areas.items()
+        }
+        worst = min(margins.values())
+        if worst >= PAPER_MARGIN_MIN_GREY:
+            details = {"shadows": len(shadows), "attempt": attempt, "paper_margin_grey": worst}
+            return image, details | {"darkening": [round(sh.darkening, 3) for sh in shadows]}
+        best = max(best, worst)
+    raise ShadowContrastError(
+        f"seed {scene.seed}: shadow {kind} left the paper at best {best:.1f} grey levels darker "
+        f"than the floor around it in {SHADOW_ATTEMPTS} draws (needs {PAPER_MARGIN_MIN_GREY})"
+    )
+
+
+def _outline_point(scene: RemoteScene, rng: np.random.Generator) -> np.ndarray:
+    """A random point (px) on a random drop area's outline."""
+    area = scene.areas[sorted(scene.areas)[int(rng.integers(len(scene.areas)))]]
+    poly = area.polygon_mm
+    geom = poly if isinstance(poly, Polygon) else max(poly.geoms, key=lambda g: g.area)
+    ring = geom.exterior
+    p = ring.interpolate(float(rng.uniform(0.0, ring.length)))
+    return scene.camera.project(np.array([[p.x, p.y]]))[0]
+
+
+def _bands(scene: RemoteScene, rng: np.random.Generator) -> list[Band | Blob]:
+    """Two bands: one through a drop area's outline and a marker, one through another marker."""
+    s = scene.camera.width / FULL_WIDTH_PX
+    a = _outline_point(scene, rng)
+    m = scene.markers_px[int(rng.integers(10))]
+    first = float(math.atan2(m[1] - a[1], m[0] - a[0]))
+    m2 = scene.markers_px[int(rng.integers(10))]
+    points = [(a, first), (m2, float(rng.uniform(0.0, math.pi)))]
+    return [
+        Band(
+            (float(p[0]), float(p[1])),
+            angle,
+            float(rng.uniform(120.0, 260.0)) * s,
+            float(rng.uniform(15.0, 45.0)) * s,
+            float(rng.uniform(*SHADOW_DARKENING)),
+        )
+        for p, angle in points
+    ]
+
+
+def _lobes(rng: np.random.Generator) -> tuple[tuple[float, float], ...]:
+    """Amplitude and phase of the 2nd and 3rd harmonics of a blob's outline."""
+    return tuple((float(rng.uniform(0.0, 0.12)), float(rng.uniform(0, 2 * math.pi))) for _ in "ab")
+
+
+def _blobs(scene: RemoteScene, rng: np.random.Generator) -> list[Band | Blob]:
+    """Three blobs: one on a drop area's outline, one whose edge crosses a marker, one anywhere
+    on the cell."""
+    s = scene.camera.width / FULL_WIDTH_PX
+    h, w = scene.camera.height, scene.camera.width
+    radii = [float(rng.uniform(150.0, 280.0)) * s for _ in range(3)]
+    radii_px = [(r, r * float(rng.uniform(0.6, 1.0))) for r in radii]
+    m = scene.markers_px[int(rng.integers(10))]
+    toward = float(rng.uniform(0.0, 2.0 * math.pi))
+    off = radii_px[1][1] * float(rng.uniform(0.4, 1.0))  # the marker inside or on the edge
+    centres = [
+        _outline_point(scene, rng),
+        m + off * np.array([math.cos(toward), math.sin(toward)]),
+        rng.uniform((0.15 * w, 0.3 * h), (0.85 * w, 0.8 * h)),
+    ]
+    return [
+        Blob(
+            (float(c[0]), float(c[1])),
+            r,
+            float(rng.uniform(0.0, math.pi)),
+            _lobes(rng),
+            float(rng.uniform(20.0, 60.0)) * s,
+            float(rng.uniform(*SHADOW_DARKENING)),
+        )
+        for c, r in zip(centres, radii_px, strict=True)
+    ]
