@@ -93,11 +93,12 @@ void bind_geometry(py::module_& m) {
       .def_readwrite("elbow", &ArmGeometry::elbow);
 }
 
-// JointAngles, ElbowMode, IkStatus and IkResult.
+// JointAngles (defaults: the C++ struct's), ElbowMode, IkStatus and IkResult.
 void bind_ik_types(py::module_& m) {
+  const JointAngles d{};
   py::class_<JointAngles>(m, "JointAngles")
-      .def(py::init<double, double, double>(), "yaw_rad"_a = 0.0, "shoulder_rad"_a = 0.0,
-           "elbow_rad"_a = 0.0)
+      .def(py::init<double, double, double>(), "yaw_rad"_a = d.yaw_rad,
+           "shoulder_rad"_a = d.shoulder_rad, "elbow_rad"_a = d.elbow_rad)
       .def_readwrite("yaw_rad", &JointAngles::yaw_rad)
       .def_readwrite("shoulder_rad", &JointAngles::shoulder_rad)
       .def_readwrite("elbow_rad", &JointAngles::elbow_rad);

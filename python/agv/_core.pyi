@@ -224,7 +224,7 @@ class Pid:
     @property
     def integral(self) -> float: ...
 
-def mix_wheels(base: float, u: float, limit: float = 1.0) -> tuple[float, float]:
+def mix_wheels(base: float, u: float, limit: float = ...) -> tuple[float, float]:
     """(left, right) = (base + u, base - u), each clamped to [-limit, limit]."""
 
 # ---------------------------------------------------------------- arm kinematics
@@ -257,7 +257,7 @@ class JointAngles:
     shoulder_rad: float
     elbow_rad: float
     def __init__(
-        self, yaw_rad: float = 0.0, shoulder_rad: float = 0.0, elbow_rad: float = 0.0
+        self, yaw_rad: float = ..., shoulder_rad: float = ..., elbow_rad: float = ...
     ) -> None: ...
 
 class IkResult:
