@@ -4,7 +4,7 @@ joint positions read back, gripper and camera tilt (servo ids and mapping from a
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -42,10 +42,6 @@ class ServoArm:
         self._channels = self.config.servo_channels()
         self._sleep = sleep
         self._monotonic = monotonic
-
-    def move_to(self, positions_rad: Sequence[float], time_ms: int = 0) -> None:
-        """Send one set of joint goals (ARM_JOINTS order) in a single SYNC_WRITE."""
-        self.bus.sync_write_positions(joints_to_counts(self._channels, positions_rad), time_ms)
 
     def follow(self, trajectory: TrajectoryLike) -> None:
         """Stream every sample at its time; checks all samples against servo ranges first."""

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from agv.map.frames import cell_to_robot, robot_to_cell
 from agv.mission.dead_reckoning import DeadReckoning, Pose
-from agv.mission.frames import cell_to_robot, robot_to_cell
 from agv.mission.junction_debounce import Debouncer
 from agv.mission.speed_profile import approach_speed_mm_s
 from agv.mission.turn_profile import TurnLimits, TurnProfile, TurnProfileError

@@ -10,6 +10,7 @@ from typing import Literal
 
 from shapely.geometry import Point
 
+from agv.map import wrap_angle
 from agv.sim.drop_areas import DropAreaTruth
 from agv.sim.world import PlacedObject, SimWorld
 
@@ -55,7 +56,7 @@ def robot_stopped(world: SimWorld) -> dict[str, bool]:
     world.step(STILL_S)
     after = world.pose
     moved_mm = math.hypot(after.x_mm - before.x_mm, after.y_mm - before.y_mm)
-    turned_rad = abs(math.remainder(after.heading_rad - before.heading_rad, math.tau))
+    turned_rad = abs(wrap_angle(after.heading_rad - before.heading_rad))
     speeds = world.track_speeds_mm_s
     return {
         "wheels_commanded_off": commanded_off,

@@ -25,7 +25,7 @@ from agv.config import AgvConfig, apply_overrides
 from agv.edge_client import Delivery
 from agv.hardware.interface import HardwareError
 from agv.hardware.sim import SimArm, SimClock
-from agv.map import CellMap, default_map_path, parse_map
+from agv.map import CellMap, default_map_path, parse_map, wrap_angle
 from agv.mission.job import JobResult, MissionRunner, TickRecord
 from agv.mission.states import MissionState, Transition
 from agv.mission.ticks import WheelCommand
@@ -201,7 +201,7 @@ def at_source(world: SimWorld) -> bool:
     """The robot stands at the source pose (within 1 mm and 0.01 rad)."""
     x_mm, y_mm, heading_rad = world.cell_map.source_pose()
     pose = world.pose
-    turned = abs(math.remainder(pose.heading_rad - heading_rad, math.tau))
+    turned = abs(wrap_angle(pose.heading_rad - heading_rad))
     return math.hypot(pose.x_mm - x_mm, pose.y_mm - y_mm) < 1.0 and turned < 0.01
 
 

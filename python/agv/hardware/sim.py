@@ -8,9 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-import numpy as np
-
 from agv.hardware.interface import CameraFrame, JointTrajectory, Robot
+from agv.map.frames import robot_to_cell
 from agv.sim.world import PlacedObject, SimWorld
 
 ForwardKinematics = Callable[[Sequence[float]], tuple[float, float, float]]
@@ -102,12 +101,8 @@ class SimArm:
             return
         if self.holding:
             x_r, y_r, _ = self._forward_mm(self._joints_rad)
-            pose = self._world.pose
-            c, s = np.cos(pose.heading_rad), np.sin(pose.heading_rad)
-            # robot frame (x forward, y left) -> cell frame, whose z points down (DESIGN.md 4)
-            x_mm = pose.x_mm + x_r * c + y_r * s
-            y_mm = pose.y_mm + x_r * s - y_r * c
-            self.placed.append(self._world.place_object(float(x_mm), float(y_mm)))
+            x_mm, y_mm = robot_to_cell(x_r, y_r, self._world.pose)
+            self.placed.append(self._world.place_object(x_mm, y_mm))
         self.holding = False
 
 

@@ -17,6 +17,7 @@ from agv.map.format import (
     parse_map,
     second_map_path,
 )
+from agv.map.frames import PoseLike, cell_to_robot, robot_to_cell, wrap_angle
 from agv.map.route_plan import Action, Leg, Route, RouteError, RouteStep, plan_route, turn_action
 
 __all__ = [
@@ -26,13 +27,17 @@ __all__ = [
     "Leg",
     "MapError",
     "MapProblem",
+    "PoseLike",
     "Route",
     "RouteError",
     "RouteStep",
+    "cell_to_robot",
     "default_map_path",
     "load_map",
     "parse_map",
     "plan_route",
+    "robot_to_cell",
     "second_map_path",
     "turn_action",
+    "wrap_angle",
 ]

@@ -7,7 +7,7 @@ from pathlib import Path
 import yaml
 
 from agv.map.checks import MapChecker
-from agv.map.model import CellMap, Edge, MapError, MapProblem, round_corners, wrap_angle
+from agv.map.model import CellMap, Edge, MapError, MapProblem, round_corners
 from agv.map.yaml_places import load_with_lines
 
 MAPS_DIR = Path(__file__).resolve().parent / "maps"
@@ -22,7 +22,6 @@ __all__ = [
     "parse_map",
     "round_corners",
     "second_map_path",
-    "wrap_angle",
 ]
 
 

@@ -93,11 +93,6 @@ class CellMap:
         x, y = self.nodes[self.source]
         return x, y, self.edges_at(self.source)[0].heading_at(self.source)
 
-    def terminal_heading(self, destination: int) -> float:
-        """Heading (rad) of a robot arriving at destination k's terminal."""
-        node = self.destinations[destination]
-        return wrap_angle(self.edges_at(node)[0].heading_at(node) + math.pi)
-
 
 def round_corners(points_mm: np.ndarray, radius_mm: float, step_mm: float = 5.0) -> np.ndarray:
     """Return the polyline with each inner vertex replaced by a circular arc of the given radius."""
@@ -120,11 +115,6 @@ def round_corners(points_mm: np.ndarray, radius_mm: float, step_mm: float = 5.0)
             out.append(centre + radius_mm * np.array([math.cos(a0 + s), math.sin(a0 + s)]))
     out.append(points_mm[-1])
     return np.array(out, dtype=np.float64)
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    return math.atan2(math.sin(angle_rad), math.cos(angle_rad))
 
 
 def quarter_offset(angle_rad: float) -> float:

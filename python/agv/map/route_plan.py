@@ -12,7 +12,8 @@ from enum import StrEnum
 
 import numpy as np
 
-from agv.map.model import CellMap, Edge, wrap_angle
+from agv.map.frames import wrap_angle
+from agv.map.model import CellMap, Edge
 
 STRAIGHT_LIMIT_RAD = math.radians(30.0)
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from agv.map.frames import wrap_angle
+
 # one landmark-to-landmark stretch (>= 200 mm) measures the grip only roughly: with the nominal
 # 5 % slip and light changes single measurements stray by up to ~0.1 (mission bench: a jump
 # of 0.1 taken whole made the placement max 5.0 -> 7.9 mm); over 0.2 the grip itself changed
@@ -51,7 +53,7 @@ class DeadReckoning:
         mid_heading = self.pose.heading_rad + 0.5 * rate_rad_s * dt_s
         self.pose.x_mm += speed_mm_s * math.cos(mid_heading) * dt_s
         self.pose.y_mm += speed_mm_s * math.sin(mid_heading) * dt_s
-        self.pose.heading_rad = wrap_rad(self.pose.heading_rad + rate_rad_s * dt_s)
+        self.pose.heading_rad = wrap_angle(self.pose.heading_rad + rate_rad_s * dt_s)
         self.travelled_mm += speed_mm_s * dt_s
 
     def correct(self, x_mm: float, y_mm: float, heading_rad: float | None = None) -> None:
@@ -59,7 +61,7 @@ class DeadReckoning:
         self.pose.x_mm = x_mm
         self.pose.y_mm = y_mm
         if heading_rad is not None:
-            self.pose.heading_rad = wrap_rad(heading_rad)
+            self.pose.heading_rad = wrap_angle(heading_rad)
 
     @property
     def speed_mm_s(self) -> float:
@@ -85,8 +87,3 @@ class DeadReckoning:
         gain = 1.0 if abs(measured - self.grip) > jump else weight
         self.grip += gain * (measured - self.grip)
         self.grip = min(max(self.grip, limits[0]), limits[1])
-
-
-def wrap_rad(angle_rad: float) -> float:
-    """The angle in (-pi, pi]."""
-    return math.atan2(math.sin(angle_rad), math.cos(angle_rad))

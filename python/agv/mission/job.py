@@ -12,10 +12,9 @@ from typing import Any, Protocol
 from agv.config import AgvConfig
 from agv.edge_client import RETRY_STATUSES, Delivery, EdgeError
 from agv.hardware.interface import HardwareError, Robot
-from agv.map import CellMap, Leg, plan_route
+from agv.map import CellMap, Leg, cell_to_robot, plan_route
 from agv.mission.camera_watch import CameraWatch
 from agv.mission.dead_reckoning import DeadReckoning, Pose
-from agv.mission.frames import cell_to_robot
 from agv.mission.line_follow import LineFollower
 from agv.mission.placement import ArmPlanner, PlacementError
 from agv.mission.route_runner import DriveContext, follow_leg, turned_since

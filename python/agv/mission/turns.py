@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 from agv.config import TurnConfig, VehicleConfig
@@ -99,8 +98,3 @@ def settle(ticks: int) -> Behaviour:
     for _ in range(ticks):
         yield STOP
     return None
-
-
-def wrap_angle_rad(angle_rad: float) -> float:
-    """The angle in (-pi, pi]."""
-    return math.atan2(math.sin(angle_rad), math.cos(angle_rad))

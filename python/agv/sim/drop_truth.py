@@ -1,7 +1,17 @@
-"""Ground-truth drop point: the middle of the near-optimal inscribed-circle centres (DESIGN 7.3).
+"""Ground-truth drop point: the middle of the near-optimal inscribed-circle centres.
 
 The best radius from GEOS's maximum_inscribed_circle (shapely 2), the polylabel algorithm
 (Garcia-Castellanos and Lombardo 2007; mapbox/polylabel): a quadtree search, exact to a tolerance.
+
+Written apart from the edge server's drop point (edge.vision.droppoint) on purpose: this is the
+truth the benchmarks and the fault judge measure the edge server against, so the two must not
+share code, or a mistake in the shared part would agree with itself and never show as an error.
+The product also may not reach into the edge server's internals. The two follow one definition
+and are held to it by tests/python/test_drop_point_agreement.py on the same shapes. They differ
+where the definition leaves room: the truth clips the area to its square itself, finds the
+radius on the whole clipped area, and when the near-optimal set comes out empty widens the
+tolerance once (2 x tol); the edge server takes the best radius over the parts and falls back
+to the inscribed circle's centre.
 """
 
 from __future__ import annotations

@@ -39,14 +39,6 @@ class FloorTexture:
         p = np.asarray(points_mm, dtype=np.float64).reshape(-1, 2)
         return (p - (self.x0_mm, self.y0_mm)) * self.px_per_mm
 
-    def window_px(self, bounds_mm: tuple[float, float, float, float]) -> tuple[slice, slice]:
-        """Return the (rows, cols) slices covering a cell-frame box, clipped to the texture."""
-        (c0, r0), (c1, r1) = self.to_px(np.array([bounds_mm[:2], bounds_mm[2:]]))
-        h, w = self.image_bgr.shape[:2]
-        rows = slice(max(0, int(r0) - 2), min(h, int(math.ceil(r1)) + 3))
-        cols = slice(max(0, int(c0) - 2), min(w, int(math.ceil(c1)) + 3))
-        return rows, cols
-
 
 def blank_floor(
     bounds_mm: tuple[float, float, float, float], px_per_mm: float, seed: int

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agv.map.frames import wrap_angle
 from agv.sim.config import DriveConfig
 
 MOVING_MM_S = 1.0  # both tracks together slower than this: the base stands still
@@ -90,4 +91,4 @@ def _move_on_arc(state: DriveState, v_mm_s: float, omega_rad_s: float, dt_s: flo
         dy = -r * (math.cos(heading + dtheta) - math.cos(heading))
     state.x_mm += dx
     state.y_mm += dy
-    state.heading_rad = math.atan2(math.sin(heading + dtheta), math.cos(heading + dtheta))
+    state.heading_rad = wrap_angle(heading + dtheta)

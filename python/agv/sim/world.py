@@ -260,12 +260,6 @@ class SimWorld:
             self._redraw()
         return area
 
-    def remove_drop_area(self, destination: int) -> None:
-        """The human takes away the area in destination k (if any)."""
-        with self._lock:
-            self._areas.pop(destination, None)
-            self._redraw()
-
     def clear_drop_areas(self) -> None:
         """The human takes away every drop area."""
         with self._lock:
