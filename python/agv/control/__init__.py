@@ -1,4 +1,7 @@
-"""Control of the tracked base: PID and wheel mixing (C++ core)."""
+"""Control of the tracked base: PID and wheel mixing (C++ core).
+
+A typed front over agv._core; it imports nothing else of agv.
+"""
 
 from agv.control.pid import Pid, PidOutput, PidParameters, PidStatus, mix_wheels
 
