@@ -17,13 +17,14 @@ from agv.config import AgvConfig, LineConfig
 from agv.edge_client import EdgeClient
 from agv.hardware.interface import Robot
 from agv.map import CellMap, default_map_path, load_map
-from agv.mission.job import JobResult, MissionRunner
+from agv.mission.job import MissionRunner
 from agv.mission.placement import ArmPlanner
 from agv.report import JobReport
 from agv.runtime.latest_frame import LatestFrameReader
 from agv.runtime.watchdog import MotorWatchdog
 from agv.sim.world import SimWorld
 from agv.vision import LinePipeline
+from agv.wiring.job_report import robot_report
 from agv.wiring.sim_session import SimSession
 
 
@@ -147,7 +148,7 @@ def run_jetank(
         for index in range(1, config.run.jobs + 1 if go else 1):
             progress(f"job {index}: asking the edge server")
             result = runner.run_job(index, exclude=sorted(served))
-            jobs.append(hardware_report(result))
+            jobs.append(robot_report(result))
             if not result.delivered:
                 progress(f"job {index} failed: {result.reason}; stopping the run")
                 break
@@ -160,27 +161,6 @@ def run_jetank(
         robot.close()
     wall_s = time.perf_counter() - started_s
     return RunOutcome(jobs, cell_map, runner, wall_s, wall_s)
-
-
-def hardware_report(result: JobResult) -> JobReport:
-    """A job on real hardware: no ground truth, so no errors against it."""
-    return JobReport(
-        index=result.index,
-        destination=result.destination,
-        human_destination=None,
-        drop_point_mm=result.drop_point_mm,
-        true_drop_point_mm=None,
-        true_radius_mm=None,
-        placed_mm=None,
-        placement_error_mm=None,
-        edge_error_mm=None,
-        delivered=result.delivered,
-        reason=result.reason,
-        job_time_s=result.job_time_s,
-        tracking_rms_mm=None,
-        creep_mm=result.creep_mm,
-        dr_path_mm=[(x, y) for _, x, y in result.path_mm],
-    )
 
 
 def sim_config_for(config: AgvConfig) -> AgvConfig:

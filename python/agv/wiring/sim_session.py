@@ -7,6 +7,7 @@ destinations still hold their old area, so they are passed to the edge server as
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import Any
@@ -20,6 +21,7 @@ from agv.mission.job import JobResult, MissionRunner, TickRecord
 from agv.report import JobReport
 from agv.sim.lighting import random_lighting
 from agv.sim.world import SimWorld
+from agv.wiring.job_report import robot_report
 
 
 def _outline(polygon: Any) -> list[tuple[float, float]]:
@@ -169,11 +171,9 @@ class SimSession:
                 if result.destination == human_k
                 else (f"edge chose destination {result.destination}, the area is in {human_k}")
             )
-        return JobReport(
-            index=result.index,
-            destination=result.destination,
+        return dataclasses.replace(
+            robot_report(result),
             human_destination=human_k,
-            drop_point_mm=result.drop_point_mm,
             true_drop_point_mm=truth,
             true_radius_mm=float(area.radius_mm),
             placed_mm=placed,
@@ -181,12 +181,9 @@ class SimSession:
             edge_error_mm=edge_error,
             delivered=delivered,
             reason=reason,
-            job_time_s=result.job_time_s,
             tracking_rms_mm=self._tracking_rms(result),
-            creep_mm=result.creep_mm,
             true_path_mm=list(self._true_path),
             true_area_mm=_outline(area.polygon_mm),
-            dr_path_mm=[(x, y) for _, x, y in result.path_mm],
         )
 
     def _tracking_rms(self, result: JobResult) -> float | None:
