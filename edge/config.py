@@ -12,6 +12,7 @@ from typing import Any
 import yaml
 
 ENV_PREFIX = "EDGE_"
+PATHS_SIDES = ("auto", "top", "bottom")
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,8 @@ class EdgeConfig:
     min_markers_fit: int = 6
     fit_distortion: bool = True
     min_markers_distortion: int = 8
+    # bottom: the camera is turned half a turn, the paths come in at the bottom of the photo
+    paths_side: str = "auto"  # photo row the paths reach: auto (read from the tape), top, bottom
     # destination analysis
     topview_px_per_mm: float = 2.0
     topview_margin_mm: float = 20.0
@@ -65,6 +68,13 @@ class EdgeConfig:
     # "Authorization: Bearer <token>" (or "X-API-Token: <token>"); never shown or logged
     api_token: str = field(default="", repr=False)
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        """Refuse a paths_side that is not one of PATHS_SIDES (ValueError naming it)."""
+        if self.paths_side not in PATHS_SIDES:
+            raise ValueError(
+                f"paths_side must be one of {', '.join(PATHS_SIDES)}, not {self.paths_side!r}"
+            )
 
     def replace(self, **changes: Any) -> EdgeConfig:
         """A copy with some fields changed (names checked)."""

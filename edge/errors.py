@@ -57,6 +57,14 @@ class MarkersNotFoundError(EdgeError):
     status = 422
 
 
+class OrientationUnknownError(EdgeError):
+    """The photo does not show which marker row the tape paths reach (no tape, or tape on both
+    sides), and the configuration leaves it to the photo (paths_side auto)."""
+
+    code = "orientation_unknown"
+    status = 422
+
+
 class NoDropAreaError(EdgeError):
     """No destination holds a drop area."""
 

@@ -15,6 +15,7 @@ from edge.vision.confidence import confidence
 from edge.vision.droppoint import DropPoint, drop_point
 from edge.vision.markers import MarkerResult, detect_markers
 from edge.vision.model import MarkerUNet
+from edge.vision.orientation import orient_markers
 from edge.vision.rectify import TopView, corner_indices, topview, topview_for
 from edge.vision.segment import AreaSegmentation, segment_area
 
@@ -117,11 +118,19 @@ def compute_delivery(
     t0 = time.perf_counter()
     markers = detect_markers(image_bgr, model, cfg)
     t1 = time.perf_counter()
+    markers = orient_markers(image_bgr, markers, cfg)  # photo order -> the cell's M0..M9
+    t_oriented = time.perf_counter()
     found = [analyse_destination(image_bgr, markers, k, cfg) for k in wanted]
     candidates = [c for c in found if c is not None]
     t2 = time.perf_counter()
     chosen = choose(candidates, cfg, wanted)
     timings = dict(markers.timings_ms)
-    timings.update({"markers_ms": (t1 - t0) * 1e3, "destinations_ms": (t2 - t1) * 1e3})
+    timings.update(
+        {
+            "markers_ms": (t1 - t0) * 1e3,
+            "orientation_ms": (t_oriented - t1) * 1e3,
+            "destinations_ms": (t2 - t_oriented) * 1e3,
+        }
+    )
     h, w = image_bgr.shape[:2]
     return DeliveryResult(chosen, candidates, markers, (w, h), timings)

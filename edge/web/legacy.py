@@ -1,4 +1,15 @@
-"""Blueprint of the original demo's endpoint, kept so its AGV client works unchanged.
+"""Blueprint of the original demo's endpoint, kept so its AGV client works unchanged: it answers
+in the original server's frame and numbering (its `area_finder.find_area`), not in ours.
+
+The original numbered the squares from the +x end of the marker row the paths reach, measured x
+from that end back toward M0 and y from the far marker row toward the paths, and gave the
+confidence in percent. With N destinations of side S (marker_spacing_mm) and a marker row
+(marker_columns - 1) x S long:
+
+    storageId s  = destination N + 1 - s
+    xcoordinate  = (marker_columns - 1) S - x        (x, y: our cell frame)
+    ycoordinate  = S - y
+    confidence   = 100 x our confidence
 
 When EdgeConfig.api_token (EDGE_API_TOKEN) is set, this endpoint needs the token like every
 other route; the original AGV client sends none, so it works only with the token unset.
@@ -8,8 +19,10 @@ from __future__ import annotations
 
 from flask import Blueprint, Response, jsonify, request
 
+from edge.config import EdgeConfig
+from edge.errors import UnknownDestinationError
 from edge.serve.acquire import legacy_camera_url
-from edge.vision.pipeline import destinations_to_check
+from edge.vision.droppoint import DropPoint
 from edge.web.errors import request_id
 from edge.web.params import required_int
 from edge.web.service_access import service
@@ -17,23 +30,45 @@ from edge.web.service_access import service
 bp = Blueprint("legacy", __name__, url_prefix="/AI_Service")
 
 
+def destination_of_storage(storage_id: int, cfg: EdgeConfig) -> int:
+    """Our destination for the original's storageId; UnknownDestinationError out of 1..N."""
+    n = cfg.destinations
+    if not 1 <= storage_id <= n:
+        raise UnknownDestinationError(f"storageId {storage_id} does not exist (valid: 1..{n})")
+    return n + 1 - storage_id
+
+
+def seed_point_mm(x_mm: float, y_mm: float, cfg: EdgeConfig) -> tuple[float, float]:
+    """A cell-frame point in the original's frame: x from the row's far end, y from the far row."""
+    row_mm = cfg.marker_spacing_mm * (cfg.marker_columns - 1)
+    return row_mm - x_mm, cfg.marker_spacing_mm - y_mm
+
+
+def seed_answer(drop: DropPoint, confidence: float, cfg: EdgeConfig) -> dict[str, float]:
+    """The original's response body for a drop point in our cell frame."""
+    x, y = seed_point_mm(drop.x_mm, drop.y_mm, cfg)
+    return {
+        "xcoordinate": round(x, 2),
+        "ycoordinate": round(y, 2),
+        "radius-mm": round(drop.radius_mm, 2),
+        "confidence": round(100.0 * confidence, 2),
+    }
+
+
 @bp.get("/compute_deliveryInformation")
 def compute_delivery_information() -> Response:
-    """{"xcoordinate", "ycoordinate", "radius-mm", "confidence"} for storageId=k (cell frame)."""
-    storage = required_int(request.args, "storageId")
+    """{"xcoordinate", "ycoordinate", "radius-mm", "confidence"} for storageId=s, all in the
+    original's frame, numbering and percent."""
     svc = service()
-    destinations_to_check(svc.cfg, storage, ())
+    destination = destination_of_storage(required_int(request.args, "storageId"), svc.cfg)
     hostname = request.args.get("cameraHostname", "")
     url = legacy_camera_url(hostname, svc.cfg) if hostname else None  # raises before any fetch
     outcome = svc.run(
-        svc.camera_bytes(url), storage, (), request_id(), "/AI_Service/compute_deliveryInformation"
+        svc.camera_bytes(url),
+        destination,
+        (),
+        request_id(),
+        "/AI_Service/compute_deliveryInformation",
     )
     chosen = outcome.result.chosen
-    return jsonify(
-        {
-            "xcoordinate": round(chosen.drop.x_mm, 2),
-            "ycoordinate": round(chosen.drop.y_mm, 2),
-            "radius-mm": round(chosen.drop.radius_mm, 2),
-            "confidence": chosen.confidence,
-        }
-    )
+    return jsonify(seed_answer(chosen.drop, chosen.confidence, svc.cfg))

@@ -61,15 +61,35 @@ _DELIVERY = {
 }
 _LEGACY = {
     "type": "object",
+    "description": "the original demo's answer, in its frame and numbering, not the cell frame",
     "required": ["xcoordinate", "ycoordinate", "radius-mm", "confidence"],
     "properties": {
-        "xcoordinate": _NUM,
-        "ycoordinate": _NUM,
-        "radius-mm": _NUM,
-        "confidence": {"type": "number", "minimum": 0, "maximum": 1},
+        "xcoordinate": {
+            "type": "number",
+            "description": "mm from the +x end of the marker row the paths reach, toward M0: "
+            "(marker_columns - 1) x marker_spacing_mm - x (1120 - x by default)",
+        },
+        "ycoordinate": {
+            "type": "number",
+            "description": "mm from the far marker row toward the paths: "
+            "marker_spacing_mm - y (280 - y by default)",
+        },
+        "radius-mm": {"type": "number", "minimum": 0},
+        "confidence": {
+            "type": "number",
+            "minimum": 0,
+            "maximum": 100,
+            "description": "percent: 100 x the confidence of /v1/delivery",
+        },
     },
     "additionalProperties": False,
 }
+_LEGACY_DESCRIPTION = """The original demo's endpoint, answered as the original server answered
+its robot: storageId s is destination N + 1 - s (N = destinations: storageId 1 is destination 4
+by default), the drop point (x, y) of the cell frame is returned as xcoordinate =
+(marker_columns - 1) x marker_spacing_mm - x and ycoordinate = marker_spacing_mm - y (1120 - x
+and 280 - y by default), and the confidence is in percent. A storageId outside 1..N is 404
+unknown_destination."""
 _ERROR = {
     "type": "object",
     "required": ["error"],
@@ -187,8 +207,9 @@ _DESCRIPTION = """Every error is JSON {"error": {"code", "message", "request_id"
 request lacks it); 404 unknown_destination / unknown_request / not_found; 405
 method_not_allowed (with Allow); 413 image_too_large (an upload over max_image_bytes, or an
 image whose header says more than max_image_pixels); 414 query_too_long (over max_query_bytes);
-422 image_undecodable (not a JPEG/PNG, truncated) / markers_not_found / no_drop_area /
-area_too_small; 502 camera_unreachable / camera_incomplete / camera_not_an_image /
+422 image_undecodable (not a JPEG/PNG, truncated) / markers_not_found / orientation_unknown
+(the photo does not show which marker row the tape paths reach, and paths_side is auto) /
+no_drop_area / area_too_small; 502 camera_unreachable / camera_incomplete / camera_not_an_image /
 camera_image_too_large; 504 camera_timeout (camera_total_timeout_s covers headers and body)."""
 
 
@@ -208,8 +229,15 @@ def openapi_document() -> dict[str, Any]:
     vis = {"parameters": _DEST_PARAMS, "responses": {**_PNG, **_errors(*_ALL_ERRORS)}}
     legacy = {
         "summary": "The original demo's endpoint",
+        "description": _LEGACY_DESCRIPTION,
         "parameters": [
-            _query("storageId", "destination 1..4", required=True, kind="integer", example=2),
+            _query(
+                "storageId",
+                "the original's storage number 1..N: destination N + 1 - storageId",
+                required=True,
+                kind="integer",
+                example=3,
+            ),
             _query("cameraHostname", "camera host[:port]; must be on the allow-list"),
             _query("cameraId", "ignored (kept for the original client)"),
         ],

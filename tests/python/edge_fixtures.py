@@ -49,6 +49,21 @@ def _draw_marker(img: np.ndarray, c_px: np.ndarray, r_px: float) -> None:
         cv2.ellipse(img, centre, axes, 0, 90 * q, 90 * (q + 1), colour, -1, cv2.LINE_AA, 4)
 
 
+def _draw_tape(canvas: np.ndarray, s: float, sides: tuple[str, ...]) -> None:
+    """A 20 mm tape from the canvas edge to 2 mm short of the near and/or far marker row."""
+    unknown = set(sides) - {"near", "far"}
+    if unknown:
+        raise ValueError(f"tape sides {sorted(unknown)} unknown (near, far)")
+    h_c = canvas.shape[0]
+    rows = {"near": (0, int(138 * s)), "far": (int((280 + 2 - ORIGIN_MM[1]) * s), h_c)}
+    for side in sides:
+        top, bottom = rows[side]
+        for i in range(4):
+            x = (i * 280 + 140 - ORIGIN_MM[0]) * s
+            ends = (int(x - 10 * s), top), (int(x + 10 * s), bottom)
+            cv2.rectangle(canvas, *ends, (20, 20, 20), -1)
+
+
 def default_area(k: int) -> Polygon:
     """An irregular drop area inside destination k (cell frame, mm)."""
     x0 = 280.0 * (k - 1)
@@ -63,8 +78,10 @@ def render_scene(
     size: tuple[int, int] = (1640, 1232),
     missing: tuple[int, ...] = (),
     markers: bool = True,
+    tape: tuple[str, ...] = ("near",),
 ) -> SyntheticScene:
-    """A top-down-ish camera view of the four destinations with a mild perspective."""
+    """A top-down-ish camera view of the four destinations with a mild perspective; tape
+    reaches the marker row y = 0 ("near", the paths) and/or y = 280 ("far") at each destination."""
     rng = np.random.default_rng(seed)
     areas = {2: default_area(2)} if areas is None else areas
     s = CANVAS_PX_PER_MM
@@ -82,12 +99,7 @@ def render_scene(
     a = alpha[..., None].astype(np.float32) / 255
     dark = np.array([25, 20, 30], np.float32)
     canvas = (canvas * (1 - a) + dark * a).astype(np.uint8)
-    for i in range(5):  # tape leaving each destination's near edge toward y < 0
-        x = (i * 280 + 140 - ORIGIN_MM[0]) * s
-        if i < 4:
-            cv2.rectangle(
-                canvas, (int(x - 10 * s), 0), (int(x + 10 * s), int(138 * s)), (20, 20, 20), -1
-            )
+    _draw_tape(canvas, s, tape)
     model = layout_mm()
     if markers:
         for m, p in enumerate(model):

@@ -113,12 +113,13 @@ def test_upload_jpeg_and_png(client: FlaskClient, scene_jpeg: bytes) -> None:
 
 
 def test_legacy_endpoint(client: FlaskClient, camera: str) -> None:
-    r = client.get("/AI_Service/compute_deliveryInformation?storageId=2&cameraId=0")
+    # the original's storageId 3 is destination 2, the one that holds the scene's drop area
+    r = client.get("/AI_Service/compute_deliveryInformation?storageId=3&cameraId=0")
     assert r.status_code == 200
     body = r.get_json()
     check(body, "Legacy")
     r2 = client.get(
-        "/AI_Service/compute_deliveryInformation?storageId=2&cameraHostname="
+        "/AI_Service/compute_deliveryInformation?storageId=3&cameraHostname="
         + camera.split("//")[1]
     )
     assert r2.status_code == 200

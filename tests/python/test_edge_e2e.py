@@ -104,13 +104,14 @@ def test_the_robots_client_and_the_legacy_endpoint(stack, scenes) -> None:
     assert delivery.destination == 4
     truth = scenes["two"].areas[4].drop_point_mm
     assert np.hypot(delivery.drop_point_x_mm - truth[0], delivery.drop_point_y_mm - truth[1]) < 3
-    legacy = requests.get(
+    legacy = requests.get(  # the original's storageId 3 is destination 2, in its own frame
         stack["edge"] + "/AI_Service/compute_deliveryInformation",
-        params={"storageId": 2, "cameraHostname": stack["camera"], "cameraId": 0},
+        params={"storageId": 3, "cameraHostname": stack["camera"], "cameraId": 0},
         timeout=30,
     ).json()
     truth2 = scenes["two"].areas[2].drop_point_mm
-    assert np.hypot(legacy["xcoordinate"] - truth2[0], legacy["ycoordinate"] - truth2[1]) < 3
+    x2, y2 = 1120.0 - legacy["xcoordinate"], 280.0 - legacy["ycoordinate"]
+    assert np.hypot(x2 - truth2[0], y2 - truth2[1]) < 3
 
 
 def test_empty_scene_is_no_drop_area_for_the_client(stack, scenes) -> None:

@@ -533,7 +533,7 @@ UNROUTABLE = [
 def legacy(client: FlaskClient, hostname: str) -> Any:
     return client.get(
         "/AI_Service/compute_deliveryInformation",
-        query_string={"storageId": "2", "cameraHostname": hostname},
+        query_string={"storageId": "3", "cameraHostname": hostname},  # destination 2
     )
 
 

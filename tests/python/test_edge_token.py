@@ -65,7 +65,7 @@ PROTECTED = [
     "/v1/delivery/visualization",
     "/v1/requests",
     "/v1/requests/abc/visualization",
-    "/AI_Service/compute_deliveryInformation?storageId=2",
+    "/AI_Service/compute_deliveryInformation?storageId=3",
     "/no/such/route",  # an unknown route is a 401 too: without the token nothing is revealed
 ]
 BAD_CREDENTIALS = [
@@ -101,7 +101,7 @@ def test_the_token_opens_every_route(edge: str) -> None:
         assert get(edge, "/v1/requests", **headers).json()["requests"][0]["request_id"] == rid
         drawing = get(edge, f"/v1/requests/{rid}/visualization", **headers)
         assert drawing.headers["Content-Type"] == "image/png"
-        legacy = get(edge, "/AI_Service/compute_deliveryInformation?storageId=2", **headers)
+        legacy = get(edge, "/AI_Service/compute_deliveryInformation?storageId=3", **headers)
         assert legacy.status_code == 200, legacy.text
         assert get(edge, "/no/such/route", **headers).status_code == 404
     lowercase_scheme = get(edge, "/v1/requests", Authorization=f"bearer {TOKEN}")
