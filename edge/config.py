@@ -37,7 +37,11 @@ class EdgeConfig:
     torch_threads: int = 2
     opencv_threads: int = -1  # -1: OpenCV's own choice; gunicorn workers use 1 (one per core)
     detect_width_px: int = 512
-    tile_px: int = 400
+    # a JPEG is decoded at the largest of libjpeg's DCT reductions (1/2, 1/4, 1/8) that keeps its
+    # longer side at least this long (3280 px -> 1640 px); 0: always at full size
+    decode_min_side_px: int = 1600
+    warm_markers: bool = True  # re-check the last markers first (fixed camera); else full search
+    tile_px: int = 512  # one tile for the default detect width (no overlap computed twice)
     tile_overlap_px: int = 32
     heatmap_threshold: float = 0.5
     max_candidates: int = 40
@@ -47,6 +51,7 @@ class EdgeConfig:
     # bottom: the camera is turned half a turn, the paths come in at the bottom of the photo
     paths_side: str = "auto"  # photo row the paths reach: auto (read from the tape), top, bottom
     # destination analysis
+    destination_threads: int = 2  # destinations analysed in parallel; gunicorn workers use 1
     topview_px_per_mm: float = 2.0
     topview_margin_mm: float = 20.0
     edge_margin_mm: float = 0.0

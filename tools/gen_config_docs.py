@@ -295,6 +295,10 @@ EDGE_MEANINGS: dict[str, str] = {
     "torch_threads": "torch threads per process (0 or less: torch's own choice); gunicorn "
     "workers use 1",
     "detect_width_px": "width of the reduced image the U-Net sees",
+    "decode_min_side_px": "a JPEG is decoded at the largest DCT reduction (1/2, 1/4, 1/8) that "
+    "keeps its longer side this long (3280 px: at 1640 px); 0: always at full size",
+    "warm_markers": "re-check the last request's markers in small windows first (a fixed "
+    "camera); the full search runs when any of them fails",
     "tile_px": "side of the U-Net's tiles",
     "tile_overlap_px": "overlap of neighbouring tiles",
     "heatmap_threshold": "heat-map level that makes a marker candidate",
@@ -303,6 +307,7 @@ EDGE_MEANINGS: dict[str, str] = {
     "fit_distortion": "fit radial lens distortion to the markers",
     "min_markers_distortion": "fewest markers needed to fit the distortion",
     "topview_px_per_mm": "resolution of a destination's top view",
+    "destination_threads": "destinations analysed in parallel; gunicorn workers use 1",
     "topview_margin_mm": "margin around the square in the top view",
     "edge_margin_mm": "band inside the square's edge left out of the drop area",
     "marker_exclusion_mm": "radius around each marker left out of the drop area",

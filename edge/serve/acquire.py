@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import http.client
+from dataclasses import dataclass
 from urllib.parse import urlsplit, urlunsplit
 
 import cv2
@@ -150,9 +151,70 @@ def redacted(url: str) -> str:
     return urlunsplit((parts.scheme, f"***@{host}", parts.path, parts.query, parts.fragment))
 
 
+REDUCED_JPEG_FLAGS = {  # libjpeg's DCT scaling: 1/N of the size for little more than the
+    1: cv2.IMREAD_COLOR,  # entropy decoding, which every scale pays
+    2: cv2.IMREAD_REDUCED_COLOR_2,
+    4: cv2.IMREAD_REDUCED_COLOR_4,
+    8: cv2.IMREAD_REDUCED_COLOR_8,
+}
+
+
+@dataclass(frozen=True)
+class DecodedImage:
+    """A photo decoded at 1/reduction of the camera's size (pixel centres aligned)."""
+
+    bgr: np.ndarray
+    scale: float  # decoded px per camera px (1 / reduction)
+    full_size: tuple[int, int]  # the camera's (width, height), turned by EXIF as the pixels are
+
+
 def decode_image(data: bytes, cfg: EdgeConfig) -> np.ndarray:
     """BGR uint8 image from JPEG/PNG bytes; the size is read from the header and bounded before
     anything is decoded. ImageTooLargeError (413) / ImageDecodeError (422)."""
+    return decode_reduced(data, cfg, 1).bgr
+
+
+def reduction_for(width_px: int, height_px: int, min_side_px: int) -> int:
+    """The largest DCT reduction (1, 2, 4, 8) that keeps the longer side at least min_side_px
+    (1 when min_side_px is 0)."""
+    side = max(width_px, height_px)
+    fitting = [n for n in REDUCED_JPEG_FLAGS if min_side_px > 0 and side // n >= min_side_px]
+    return max(fitting, default=1)
+
+
+def decode_photo(data: bytes, cfg: EdgeConfig) -> DecodedImage:
+    """The photo for the pipeline, reduced as far as cfg.decode_min_side_px allows."""
+    kind, w, h = _checked_header(data, cfg)
+    return _decode(data, kind, w, h, reduction_for(w, h, cfg.decode_min_side_px))
+
+
+def decode_reduced(data: bytes, cfg: EdgeConfig, reduction: int) -> DecodedImage:
+    """The photo at 1/reduction (1, 2, 4 or 8) of its size: a JPEG through libjpeg's DCT
+    scaling, a PNG decoded whole then area-averaged; checked as decode_image checks."""
+    if reduction not in REDUCED_JPEG_FLAGS:
+        raise ValueError(f"reduction must be one of {sorted(REDUCED_JPEG_FLAGS)}, not {reduction}")
+    kind, w, h = _checked_header(data, cfg)
+    return _decode(data, kind, w, h, reduction)
+
+
+def _decode(data: bytes, kind: str, w: int, h: int, reduction: int) -> DecodedImage:
+    """Decode checked bytes at 1/reduction."""
+    flag = REDUCED_JPEG_FLAGS[reduction] if kind == "JPEG" else cv2.IMREAD_COLOR
+    try:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), flag)
+    except cv2.error as exc:  # OpenCV's own checks: an error of the image, not of the server
+        raise ImageDecodeError(f"{kind} of {len(data)} bytes: {str(exc).strip()[-120:]}") from exc
+    if image is None:
+        raise ImageDecodeError(f"{kind} of {len(data)} bytes ({w}x{h} px) is not decodable")
+    turned = _decoded_as(image, w, h, reduction if kind == "JPEG" else 1, kind)
+    if kind == "PNG" and reduction > 1:
+        image = _area_reduced(image, reduction)
+    full = (h, w) if turned else (w, h)
+    return DecodedImage(image, 1.0 / reduction, full)
+
+
+def _checked_header(data: bytes, cfg: EdgeConfig) -> tuple[str, int, int]:
+    """Kind and size of an image that may be decoded (bounds, aspect, completeness, scans)."""
     if len(data) > cfg.max_image_bytes:
         raise ImageTooLargeError(f"image of {len(data)} bytes exceeds {cfg.max_image_bytes} bytes")
     if not data:
@@ -173,17 +235,31 @@ def decode_image(data: bytes, cfg: EdgeConfig) -> np.ndarray:
         raise ImageTooLargeError(
             f"JPEG of {len(data)} bytes has {scans} scans, over {MAX_JPEG_SCANS} (not decoded)"
         )
-    try:
-        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    except cv2.error as exc:  # OpenCV's own checks: an error of the image, not of the server
-        raise ImageDecodeError(f"{kind} of {len(data)} bytes: {str(exc).strip()[-120:]}") from exc
-    if image is None:
-        raise ImageDecodeError(f"{kind} of {len(data)} bytes ({w}x{h} px) is not decodable")
-    if image.shape[:2] not in ((h, w), (w, h)):  # (w, h): turned by its EXIF orientation
-        raise ImageDecodeError(
-            f"{kind} header says {w}x{h} px but it decodes to {image.shape[1]}x{image.shape[0]}"
-        )
-    return image
+    return kind, w, h
+
+
+def _decoded_as(image: np.ndarray, w: int, h: int, n: int, kind: str) -> bool:
+    """Whether the decoded image (1/n of the header's size, rounded up as libjpeg does) is
+    turned by its EXIF orientation; ImageDecodeError when it is neither."""
+    sw, sh = -(-w // n), -(-h // n)
+    if image.shape[:2] == (sh, sw):
+        return False
+    if image.shape[:2] == (sw, sh):
+        return True
+    at = f" at 1/{n}" if n > 1 else ""
+    raise ImageDecodeError(
+        f"{kind} header says {w}x{h} px but it decodes{at} to {image.shape[1]}x{image.shape[0]}"
+    )
+
+
+def _area_reduced(image: np.ndarray, n: int) -> np.ndarray:
+    """The image area-averaged by n x n blocks (the last partial block averaged alone)."""
+    h, w = image.shape[:2]
+    size = (-(-w // n), -(-h // n))
+    pad_h, pad_w = size[1] * n - h, size[0] * n - w
+    if pad_h or pad_w:
+        image = cv2.copyMakeBorder(image, 0, pad_h, 0, pad_w, cv2.BORDER_REPLICATE)
+    return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
 
 
 def image_size(data: bytes) -> tuple[int, int]:

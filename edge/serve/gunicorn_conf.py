@@ -24,10 +24,11 @@ graceful_timeout = 10
 limit_request_line = 4094
 limit_request_fields = 50
 limit_request_field_size = 8190
-# one torch thread and one OpenCV thread per worker: two workers fill two cores without
+# one torch, OpenCV and destination thread per worker: two workers fill two cores without
 # oversubscribing them (OpenCV's own pool in each worker doubled the p99 latency under load)
 os.environ.setdefault("EDGE_TORCH_THREADS", "1")
 os.environ.setdefault("EDGE_OPENCV_THREADS", "1")
+os.environ.setdefault("EDGE_DESTINATION_THREADS", "1")
 
 install_json_errors()
 

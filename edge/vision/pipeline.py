@@ -1,23 +1,28 @@
 """The delivery computation: markers, then per destination top view, segmentation and drop
-point, then the choice of destination (DESIGN.md sections 5 and 7)."""
+point, then the choice of destination (DESIGN.md sections 5 and 7). The photo may come decoded
+at a reduced scale (image_scale reduced px per camera px); the answer's pixels are the camera's."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from edge.config import EdgeConfig
 from edge.errors import AreaTooSmallError, NoDropAreaError, UnknownDestinationError
 from edge.vision.confidence import confidence
 from edge.vision.droppoint import DropPoint, drop_point
-from edge.vision.markers import MarkerResult, detect_markers
+from edge.vision.markers import MarkerResult
 from edge.vision.model import MarkerUNet
 from edge.vision.orientation import orient_markers
 from edge.vision.rectify import TopView, corner_indices, topview, topview_for
+from edge.vision.reduced import markers_at_scale
 from edge.vision.segment import AreaSegmentation, segment_area
+from edge.vision.warm_markers import WarmMarkers, locate_markers
 
 
 @dataclass
@@ -48,9 +53,10 @@ class DeliveryResult:
 
     chosen: DestinationResult
     candidates: list[DestinationResult]
-    markers: MarkerResult
-    image_size: tuple[int, int]
+    markers: MarkerResult  # camera (full-resolution) px
+    image_size: tuple[int, int]  # the camera's (width, height), whatever the decoded scale
     timings_ms: dict[str, float] = field(default_factory=dict)
+    warm: WarmMarkers | None = None  # markers to re-check in the next photo of this size
 
 
 def destinations_to_check(
@@ -68,11 +74,25 @@ def destinations_to_check(
 
 
 def analyse_destination(
-    image_bgr: np.ndarray, markers: MarkerResult, k: int, cfg: EdgeConfig
+    image_bgr: np.ndarray,
+    markers: MarkerResult,
+    k: int,
+    cfg: EdgeConfig,
+    image_scale: float = 1.0,
+    timings_ms: dict[str, float] | None = None,
 ) -> DestinationResult | None:
-    """Drop point of destination k, or None if it holds no drop area."""
+    """Drop point of destination k, or None if it holds no drop area; the markers are in
+    full-resolution px, the image may be that photo resized by image_scale. Adds the time of
+    its stages to timings_ms (topview_ms, segment_ms, drop_point_ms) when given."""
+    spent = timings_ms if timings_ms is not None else {}
+    t0 = time.perf_counter()
     view = topview_for(markers.markers_px, markers.lens, k, cfg)
-    seg = segment_area(topview(image_bgr, view), cfg)
+    sampled = view if image_scale == 1.0 else view.scaled(image_scale)
+    gray_top = topview(image_bgr, sampled)
+    t1 = time.perf_counter()
+    seg = segment_area(gray_top, cfg)
+    t2 = time.perf_counter()
+    _add(spent, {"topview_ms": t1 - t0, "segment_ms": t2 - t1})
     if seg is None or seg.polygon_mm.is_empty:
         return None
     local = drop_point(seg.polygon_mm, cfg.drop_tolerance_mm)
@@ -87,6 +107,7 @@ def analyse_destination(
         cfg.object_radius_mm,
         cfg.min_contrast,
     )
+    _add(spent, {"drop_point_ms": time.perf_counter() - t2})
     return DestinationResult(k, drop, conf, drop.radius_mm >= cfg.object_radius_mm, seg, view)
 
 
@@ -106,21 +127,62 @@ def choose(
     return min(fitting, key=lambda c: c.destination)
 
 
+def analyse_destinations(
+    image_bgr: np.ndarray,
+    markers: MarkerResult,
+    wanted: list[int],
+    cfg: EdgeConfig,
+    image_scale: float = 1.0,
+) -> tuple[list[DestinationResult | None], dict[str, float]]:
+    """analyse_destination for each wanted destination, on cfg.destination_threads threads
+    (OpenCV and shapely release the GIL), and their stage times summed over destinations."""
+    spent: list[dict[str, float]] = [{} for _ in wanted]
+
+    def one(i: int) -> DestinationResult | None:
+        return analyse_destination(image_bgr, markers, wanted[i], cfg, image_scale, spent[i])
+
+    threads = min(cfg.destination_threads, len(wanted))
+    if threads > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            found = list(pool.map(one, range(len(wanted))))
+    else:
+        found = [one(i) for i in range(len(wanted))]
+    total: dict[str, float] = {}
+    for part in spent:
+        for key, ms in part.items():
+            total[key] = total.get(key, 0.0) + ms
+    return found, total
+
+
+def _add(timings_ms: dict[str, float], spent_s: dict[str, float]) -> None:
+    """Add durations (s) to a dict of stage times (ms)."""
+    for key, seconds in spent_s.items():
+        timings_ms[key] = timings_ms.get(key, 0.0) + seconds * 1e3
+
+
 def compute_delivery(
     image_bgr: np.ndarray,
     model: MarkerUNet,
     cfg: EdgeConfig,
     destination: int | None = None,
     exclude: Iterable[int] = (),
+    *,
+    image_scale: float = 1.0,
+    full_size: tuple[int, int] | None = None,
+    warm: WarmMarkers | None = None,
 ) -> DeliveryResult:
-    """Delivery information for a full-resolution BGR photo of the destinations."""
+    """Delivery information for a BGR photo of the destinations, decoded at image_scale of the
+    camera's full_size (default: the image's own size); warm: the last request's markers, which
+    are re-checked before the full marker search (DeliveryResult.warm is the next state)."""
     wanted = destinations_to_check(cfg, destination, exclude)
     t0 = time.perf_counter()
-    markers = detect_markers(image_bgr, model, cfg)
+    gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY) if image_bgr.ndim == 3 else image_bgr
+    found_px, next_warm = locate_markers(image_bgr, model, cfg, warm, gray)  # decoded image px
     t1 = time.perf_counter()
-    markers = orient_markers(image_bgr, markers, cfg)  # photo order -> the cell's M0..M9
+    found_px = orient_markers(gray, found_px, cfg)  # photo order -> the cell's M0..M9
+    markers = found_px if image_scale == 1.0 else markers_at_scale(found_px, 1.0 / image_scale)
     t_oriented = time.perf_counter()
-    found = [analyse_destination(image_bgr, markers, k, cfg) for k in wanted]
+    found, stages = analyse_destinations(gray, markers, wanted, cfg, image_scale)
     candidates = [c for c in found if c is not None]
     t2 = time.perf_counter()
     chosen = choose(candidates, cfg, wanted)
@@ -129,8 +191,10 @@ def compute_delivery(
         {
             "markers_ms": (t1 - t0) * 1e3,
             "orientation_ms": (t_oriented - t1) * 1e3,
+            **stages,
             "destinations_ms": (t2 - t_oriented) * 1e3,
         }
     )
     h, w = image_bgr.shape[:2]
-    return DeliveryResult(chosen, candidates, markers, (w, h), timings)
+    size = full_size or (w, h)
+    return DeliveryResult(chosen, candidates, markers, size, timings, next_warm)

@@ -62,10 +62,12 @@ def topview_for(markers_px: np.ndarray, lens: Lens, destination: int, cfg: EdgeC
 
 
 def topview(image_bgr: np.ndarray, view: TopView) -> np.ndarray:
-    """Grayscale top view of a destination (square plus margin), float32 in [0, 255]."""
+    """Grayscale top view of a destination (square plus margin), float32 in [0, 255], from a
+    BGR or an already grey image (a third of the sampling)."""
     map_x, map_y = _sampling_maps(view)
-    view_bgr = cv2.remap(image_bgr, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return cv2.cvtColor(view_bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    sampled = cv2.remap(image_bgr, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    grey = cv2.cvtColor(sampled, cv2.COLOR_BGR2GRAY) if sampled.ndim == 3 else sampled
+    return grey.astype(np.float32)
 
 
 def _sampling_maps(view: TopView, step_px: int = 8) -> tuple[np.ndarray, np.ndarray]:

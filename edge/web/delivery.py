@@ -5,11 +5,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import cv2
 from flask import Blueprint, Response, jsonify, request
 
 from edge.errors import BadParameterError, ImageTooLargeError
-from edge.serve.service import LOG_IMAGE_WIDTH_PX, Outcome
+from edge.serve.service import Outcome, log_image
 from edge.vision.pipeline import destinations_to_check
 from edge.vision.visualize import encode_png, render
 from edge.web.errors import request_id
@@ -76,13 +75,12 @@ def visualization() -> Response:
     """The same computation drawn on the image (PNG); errors are JSON as everywhere (the failed
     request's drawing stays available at /v1/requests/<id>/visualization)."""
     outcome = _run("/v1/delivery/visualization")
-    full = outcome.image_full_bgr
     record = service().log.get(outcome.request_id)
     small = record.image_small_bgr() if record is not None else None
     if record is None or small is None:  # dropped from the log by newer requests: resize again
-        scale = min(1.0, LOG_IMAGE_WIDTH_PX / full.shape[1])
-        small = cv2.resize(full, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        small, scale = log_image(outcome.image_bgr, outcome.image_scale)
     else:
         scale = record.scale
+    full = outcome.image_bgr if outcome.image_scale == 1.0 else None  # else the small copy's view
     png = encode_png(render(small, scale, outcome.result, service().cfg, full))
     return Response(png, mimetype="image/png")
