@@ -71,6 +71,25 @@ class LineConfig:
         return LineParams(**dataclasses.asdict(self))
 
 
+# The control keys an operator may change while the robot runs (the dashboard's sliders,
+# MissionRunner.tune), and the ranges they may be changed within: one rule for every caller
+TUNING_RANGES: dict[str, tuple[float, float]] = {
+    "kp": (0.0, 5.0),
+    "ki": (0.0, 2.0),
+    "kd": (0.0, 5.0),
+    "cruise_speed_mm_s": (0.0, 250.0),
+}
+
+
+def check_tuning(name: str, value: float) -> None:
+    """ConfigError unless control.<name> may be tuned and value lies within its range."""
+    if name not in TUNING_RANGES:
+        raise ConfigError(f"control.{name} cannot be tuned (tunable: {', '.join(TUNING_RANGES)})")
+    low, high = TUNING_RANGES[name]
+    if not low <= value <= high:
+        raise ConfigError(f"control.{name}={value} is outside [{low}, {high}]")
+
+
 @dataclass
 class ControlConfig:
     """Line following: loop rate, PID (the paper's Kp = 1, Ki = 0, Kd = 1), speeds."""

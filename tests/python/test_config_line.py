@@ -13,7 +13,6 @@ from agv.config import AgvConfig, ConfigError, LineConfig, apply_overrides
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.line_follow import LineFollower
 from agv.mission.route_runner import DriveContext, _Follow, _recover_line
-from agv.mission.states import StateLog
 from agv.mission.ticks import STOP, TickInput
 from agv.vision import LineParams, LinePipeline
 from agv.vision import synthetic_frames as sf
@@ -86,9 +85,7 @@ def test_the_search_first_stands_line_lost_settle_ticks(settle_ticks: int) -> No
         config,
         LineFollower(config.control, config.vehicle),
         DeadReckoning(Pose(0.0, 0.0, 0.0), 250.0, 150.0, lag_s=0.0),
-        StateLog(),
-        job=1,
-        now_s=lambda: 0.0,
+        lambda _state, _reason: None,
     )
     behaviour = _recover_line(ctx, _Follow(ctx))
     no_line = TickInput(0.0, 1.0 / 30.0, None, Pose(0.0, 0.0, 0.0), 0.0)

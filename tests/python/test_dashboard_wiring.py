@@ -21,14 +21,17 @@ from agv.dashboard.live import tuning_from
 from agv.dashboard.operator import STOP_REASON, OperatorGate, Pace
 from agv.dashboard.publisher import FRAME_PERIOD_WATCHED_S, LivePublisher
 from agv.edge_client import Delivery
-from agv.hardware.interface import CameraFrame
 from agv.hardware.sim import SimArm
 from agv.map import default_map_path, load_map
 from agv.mission.dead_reckoning import Pose
-from agv.mission.job import TickRecord
+from agv.mission.observer import MissionObserver, SeenFrame, TickRecord
 from agv.mission.states import MissionState, StateLog
 from agv.mission.ticks import MissionAbortError, WheelCommand
+from agv.sim.world import SimWorld
+from agv.wiring.run import build_sim_runner
 from agv.wiring.sim_session import SimSession
+
+UNUSED_EDGE = "http://127.0.0.1:9"  # these tests never ask the edge server
 
 
 class FakeClock:
@@ -76,21 +79,14 @@ class FakeWheels:
         self.stops += 1
 
 
-class FakeFollower:
-    def __init__(self) -> None:
-        self.gains: list[tuple[float, float, float]] = []
-
-    def set_gains(self, kp: float, ki: float, kd: float) -> None:
-        self.gains.append((kp, ki, kd))
-
-
 def fake_runner(clock_s: list[float]) -> Any:
     """What the gate touches of a MissionRunner; the clock returns the given times in turn."""
     times = iter(clock_s)
+    tuned: list[dict[str, float]] = []
     return SimpleNamespace(
         wheels=FakeWheels(),
-        follower=FakeFollower(),
-        config=AgvConfig(),
+        tuned=tuned,
+        tune=lambda **values: tuned.append(values),
         robot=SimpleNamespace(clock=SimpleNamespace(now_s=lambda: next(times))),
     )
 
@@ -129,14 +125,30 @@ def test_gate_applies_tuning_and_lay_requests_at_the_next_tick() -> None:
     laid: list[int] = []
     gate = gate_for(controls, runner, laid)
     gate()
-    assert runner.follower.gains == [] and laid == []
+    assert runner.tuned == [] and laid == []
     controls.update_tuning({"kp": 1.5, "kd": 0.25, "cruise_speed_mm_s": 90.0})
     controls.request_lay_area()
     controls.request_lay_area()
     gate()
-    assert runner.follower.gains == [(1.5, 0.0, 0.25)]
-    assert runner.config.control.cruise_speed_mm_s == 90.0 and runner.config.control.kp == 1.5
+    assert runner.tuned == [{"kp": 1.5, "ki": 0.0, "kd": 0.25, "cruise_speed_mm_s": 90.0}]
     assert laid == [1, 1]
+    gate()  # the same tuning version: not applied again
+    assert len(runner.tuned) == 1
+
+
+def test_gate_says_so_on_the_page_when_the_runner_refuses_a_tuning() -> None:
+    """A start value from the configuration file outside its tuning range (the sliders start
+    there): the runner refuses the whole tuning, the page says why, the run goes on."""
+    config = AgvConfig()
+    config.control.kd = 9.0
+    runner = build_sim_runner(config, SimWorld(None, seed=0), UNUSED_EDGE)
+    controls = Controls(tuning_from(config))
+    gate = gate_for(controls, runner)
+    controls.update_tuning({"kp": 1.5})
+    assert gate() == 0.0
+    assert (config.control.kp, config.control.kd) == (1.0, 9.0)  # nothing changed
+    notes = [event["reason"] for event in gate.telemetry.snapshot()["events"]]
+    assert "tuning not applied: control.kd=9.0 is outside [0.0, 5.0]" in notes
 
 
 def test_map_geometry_is_the_cell_frame_of_the_default_map() -> None:
@@ -165,16 +177,26 @@ def serve_png(png: bytes, token: str = "") -> tuple[str, Any]:
     return f"http://127.0.0.1:{server.server_port}", server
 
 
+class ObservedRunner:
+    """What the publisher touches of a MissionRunner: observe (the observer is kept here)."""
+
+    def __init__(self) -> None:
+        self.observers: list[MissionObserver] = []
+
+    def observe(self, observer: MissionObserver) -> None:
+        self.observers.append(observer)
+
+
+def tape_frame(t_s: float) -> SeenFrame:
+    """A frame with a tape down the middle as the runner hands it on, with its observation."""
+    image = np.full((300, 300, 3), 200, np.uint8)
+    image[:, 140:160] = 20
+    pipeline = _core.LinePipeline(_core.LineParams())
+    return SeenFrame(t_s, image, pipeline.process(image), pipeline.draw_overlay)
+
+
 def publisher_runner() -> Any:
-    frame = np.full((300, 300, 3), 200, np.uint8)
-    frame[:, 140:160] = 20  # a tape down the middle
-    return SimpleNamespace(
-        tick_listeners=[],
-        delivery_listeners=[],
-        log=StateLog(),
-        pipeline=_core.LinePipeline(_core.LineParams()),
-        frame_source=lambda t_s: CameraFrame(frame, t_s, 1),
-    )
+    return ObservedRunner()
 
 
 def test_publisher_sends_ticks_frames_states_and_the_remote_drawing() -> None:
@@ -184,23 +206,25 @@ def test_publisher_sends_ticks_frames_states_and_the_remote_drawing() -> None:
         truth = Pose(10.0, -400.0, 0.0)
         publisher = LivePublisher(telemetry, runner, url, lambda: truth, lambda: wall[0])
         publisher.attach()
+        assert runner.observers == [publisher]
         telemetry.note_viewer()
-        frame = runner.frame_source(1.0)
-        obs = runner.pipeline.process(frame.image_bgr)
-        record = TickRecord(1.0, Pose(12.0, -401.0, 0.1), WheelCommand(0.6, 0.5), obs)
-        for listener in runner.tick_listeners:
-            listener(record)
-            listener(record)  # the same wall instant: no second JPEG
+        frame = tape_frame(1.0)
+        record = TickRecord(1.0, Pose(12.0, -401.0, 0.1), WheelCommand(0.6, 0.5), frame.observation)
+        for _ in range(2):  # the same wall instant: no second JPEG
+            publisher.on_tick(record)
+            publisher.on_frame(frame)
         snap = telemetry.snapshot()
         assert snap["frame_seq"] == 1 and snap["samples"][-1][2:] == [0.6, 0.5]
         assert snap["pose"]["x_mm"] == 10.0 and snap["estimate"]["x_mm"] == 12.0
         assert snap["observation"]["path_found"] is True
         wall[0] += FRAME_PERIOD_WATCHED_S
-        runner.tick_listeners[0](record)
+        publisher.on_frame(frame)
         jpeg = telemetry.wait_frame(1, 0.0)[1]
         assert jpeg is not None and jpeg[:2] == b"\xff\xd8"
-        runner.log.change(2.0, 1, MissionState.PICK, "at the source")
-        runner.delivery_listeners[0](Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
+        log = StateLog()
+        log.listeners.append(publisher.on_state)
+        log.change(2.0, 1, MissionState.PICK, "at the source")
+        publisher.on_delivery(Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
         publisher.close()
         snap = telemetry.snapshot()
         assert snap["mission_state"] == "pick" and snap["events"][-1]["t_s"] == 2.0
@@ -297,7 +321,7 @@ def test_publisher_sends_the_edge_token_for_the_drawing(token: str, drawn: bool)
         telemetry, runner = Telemetry(), publisher_runner()
         publisher = LivePublisher(telemetry, runner, url, None, api_token=token)
         publisher.attach()
-        runner.delivery_listeners[0](Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
+        publisher.on_delivery(Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
         publisher.close()
         assert telemetry.remote_image() == ((1, b"\x89PNG-drawing") if drawn else (0, None))
     finally:
@@ -314,7 +338,7 @@ def test_publisher_refuses_a_drawing_past_its_size_bound(monkeypatch: pytest.Mon
         telemetry, runner = Telemetry(), publisher_runner()
         publisher = LivePublisher(telemetry, runner, url, None)
         publisher.attach()
-        runner.delivery_listeners[0](Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
+        publisher.on_delivery(Delivery(3, 700.0, 150.0, 40.0, 0.9, "r-1"))
         publisher.close()
         assert telemetry.remote_image() == (0, None)
     finally:

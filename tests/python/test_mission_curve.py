@@ -125,7 +125,7 @@ def _corner_offsets_mm(overrides: list[str]) -> np.ndarray:
     runner.tick_listeners.append(
         lambda _r: offsets.append(tape.distance(Point(world.pose.x_mm, world.pose.y_mm)))
     )
-    runner.drive(ctx, follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
+    runner.drive(follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
     assert runner.log.transitions[-1].reason.startswith("path ends at T4")
     return np.array(offsets)
 

@@ -59,7 +59,7 @@ def drive_leg(world: SimWorld, config: AgvConfig, destination: int, back: bool =
         world.set_pose(x, y, heading)
         runner.reset_pose(x, y, heading)
     ctx = runner.context(1)
-    runner.drive(ctx, follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
+    runner.drive(follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
     return runner, leg
 
 
@@ -114,9 +114,8 @@ def run_turn(world: SimWorld, angle_rad: float):
     runner = build_sim_runner(config, world, UNUSED_EDGE)
     x, y, h = world.pose.x_mm, world.pose.y_mm, world.pose.heading_rad
     runner.reset_pose(x, y, h)
-    ctx = runner.context(1)
     behaviour = turn_to_line(angle_rad, config.turn, config.vehicle, turned_since(runner.dr))
-    return runner.drive(ctx, behaviour, JobResult(index=1, started_s=world.time_s))
+    return runner.drive(behaviour, JobResult(index=1, started_s=world.time_s))
 
 
 def test_turn_closes_on_the_line_even_when_the_tracks_slip() -> None:
@@ -156,7 +155,7 @@ def test_line_lost_ends_in_a_search_then_a_safe_abort() -> None:
 def drive_leg_from_here(world: SimWorld, config: AgvConfig, runner) -> None:
     ctx = runner.context(1)
     leg = plan_route(world.cell_map, 1).outbound
-    runner.drive(ctx, follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
+    runner.drive(follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
 
 
 def blind_straight(runner, ticks: int | None = None):
@@ -197,7 +196,7 @@ def test_a_blind_phase_stops_within_the_frame_timeout_when_the_camera_goes_silen
     ctx.change(MissionState.CREEP, "a test's blind phase")
     started_s = world.time_s
     with pytest.raises(MissionAbortError) as aborted:
-        runner.drive(ctx, blind_straight(runner), JobResult(index=1, started_s=started_s))
+        runner.drive(blind_straight(runner), JobResult(index=1, started_s=started_s))
     assert str(aborted.value).startswith(
         "no camera frame for 0.20 s while driving blind in creep (a test's blind phase): stopped at"
     )
@@ -220,8 +219,7 @@ def test_a_healthy_blind_phase_reads_every_frame_and_ends_normally() -> None:
         return inner(t_s)
 
     runner.frame_source = counted
-    ctx = runner.context(1)
-    outcome = runner.drive(ctx, blind_straight(runner, 60), JobResult(index=1, started_s=0.0))
+    outcome = runner.drive(blind_straight(runner, 60), JobResult(index=1, started_s=0.0))
     assert outcome == "done" and len(reads) == 60  # 60 commands: 60 ticks, each with a read
 
 

@@ -10,7 +10,8 @@ import pytest
 from agv.config import AgvConfig
 from agv.map import Action, default_map_path, load_map, plan_route, second_map_path
 from agv.mission.job import JobResult
-from agv.mission.route_runner import arc_position_mm, follow_leg
+from agv.mission.polyline import arc_position_mm
+from agv.mission.route_runner import follow_leg
 from agv.mission.speed_profile import CurveSpeedLimit
 from agv.sim.world import SimWorld
 from agv.wiring.run import build_sim_runner
@@ -66,7 +67,7 @@ def test_a_leg_is_driven_on_the_second_map(destination: int) -> None:
     runner = build_sim_runner(config, world, "http://127.0.0.1:9")
     ctx = runner.context(1)
     leg = plan_route(world.cell_map, destination).outbound
-    runner.drive(ctx, follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
+    runner.drive(follow_leg(ctx, leg), JobResult(index=1, started_s=world.time_s))
     end = np.asarray(leg.polyline_mm[-1])
     heading = leg.end_heading_rad
     stop = end - 89.8 * np.array([math.cos(heading), math.sin(heading)])

@@ -55,7 +55,7 @@ def test_the_widened_window_never_reaches_the_next_junctions_window(spacing_mm: 
     j = config.junction
     leg = straight_leg(spacing_mm, 3, tail_mm=380.0)
     for step, after in zip(leg.steps, leg.steps[1:], strict=False):
-        room_mm = slip_room_mm(config, leg, step)
+        room_mm = slip_room_mm(config.junction, leg, step)
         # however far the robot has driven, the window stops at the next junction's own one
         widest_mm = far_edge_mm(config, step, slip_extra_mm(1e6, 0.99, room_mm))
         next_near_edge_mm = after.distance_mm - j.lookahead_mm - j.window_mm
@@ -64,23 +64,23 @@ def test_the_widened_window_never_reaches_the_next_junctions_window(spacing_mm: 
         assert widest_mm == pytest.approx(next_near_edge_mm)
     # at the map checks' minimum spacing: 250 - 2 x 80 = 90 mm of room
     if spacing_mm == MIN_JUNCTION_SPACING_MM:
-        assert slip_room_mm(config, leg, leg.steps[0]) == pytest.approx(90.0)
+        assert slip_room_mm(config.junction, leg, leg.steps[0]) == pytest.approx(90.0)
     # the last junction's window stops at the terminal's near edge
     last = leg.steps[-1]
-    widest_mm = far_edge_mm(config, last, slip_room_mm(config, leg, last))
+    widest_mm = far_edge_mm(config, last, slip_room_mm(config.junction, leg, last))
     assert widest_mm == pytest.approx(leg.length_mm - j.terminal_lookahead_mm - j.window_mm)
 
 
 def test_junctions_closer_than_two_windows_get_no_widening() -> None:
     config = AgvConfig()
     leg = straight_leg(150.0, 2, tail_mm=380.0)
-    assert slip_room_mm(config, leg, leg.steps[0]) == 0.0
+    assert slip_room_mm(config.junction, leg, leg.steps[0]) == 0.0
 
 
 def test_on_the_default_map_the_window_to_j1_may_grow_by_120_mm() -> None:
     route = plan_route(SimWorld(None, seed=1).cell_map, 4)  # S -> J1 -> J2 -> J3 -> T4
     config = AgvConfig()
-    rooms = [slip_room_mm(config, route.outbound, s) for s in route.outbound.steps]
+    rooms = [slip_room_mm(config.junction, route.outbound, s) for s in route.outbound.steps]
     assert rooms[:2] == [pytest.approx(280.0 - 160.0)] * 2
     assert rooms[2] > 0.0
 

@@ -27,7 +27,7 @@ def turn_on_j1(grip: float, angle_rad: float, heading_rad: float, config: AgvCon
     runner = build_sim_runner(config, world, UNUSED_EDGE)
     runner.reset_pose(*J1_MM, heading_rad)
     behaviour = turn_to_line(angle_rad, config.turn, config.vehicle, turned_since(runner.dr))
-    closed, _ = runner.drive(runner.context(1), behaviour, JobResult(1, started_s=world.time_s))
+    closed, _ = runner.drive(behaviour, JobResult(1, started_s=world.time_s))
     assert closed
     error_rad = world.pose.heading_rad - (heading_rad + angle_rad)
     return math.degrees(math.atan2(math.sin(error_rad), math.cos(error_rad)))

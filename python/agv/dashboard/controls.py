@@ -14,12 +14,7 @@ from typing import Any
 
 import yaml
 
-TUNING_LIMITS = {
-    "kp": (0.0, 5.0),
-    "ki": (0.0, 2.0),
-    "kd": (0.0, 5.0),
-    "cruise_speed_mm_s": (0.0, 250.0),
-}
+from agv.config import TUNING_RANGES, ConfigError, check_tuning
 
 
 class RunState(StrEnum):
@@ -110,18 +105,20 @@ class Controls:
             return self._tuning_version, self._tuning
 
     def update_tuning(self, values: dict[str, Any]) -> Tuning:
-        """Validate and apply new tuning values (names as in `Tuning`)."""
+        """Validate and apply new tuning values (names as in `Tuning`; ranges: the
+        configuration's TUNING_RANGES, which MissionRunner.tune checks too)."""
         clean: dict[str, float] = {}
         for name, value in values.items():
-            if name not in TUNING_LIMITS:
+            if name not in TUNING_RANGES:
                 raise TuningError(f"unknown tuning parameter {name!r}")
             try:
                 number = float(value)
             except (TypeError, ValueError):
                 raise TuningError(f"{name} must be a number, got {value!r}") from None
-            low, high = TUNING_LIMITS[name]
-            if not low <= number <= high:
-                raise TuningError(f"{name}={number} is outside [{low}, {high}]")
+            try:
+                check_tuning(name, number)
+            except ConfigError as error:
+                raise TuningError(str(error)) from None
             clean[name] = number
         with self._lock:
             self._tuning = replace(self._tuning, **clean)

@@ -105,7 +105,7 @@ class LiveDashboard:
             clock.after_step.append(pace.wait)
         lay = (lambda: self._lay(session)) if session is not None else None
         gate = OperatorGate(self.controls, self.telemetry, runner, pace, lay)
-        runner.hold = gate
+        runner.set_hold(gate)
         self.controls.on_halt.append(lambda _state: gate.halt_wheels())
         if session is not None:
             session.job_listeners.append(self.publisher.on_job_start)

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 
+from agv.config import ConfigError
 from agv.dashboard.controls import Controls, RunState
 from agv.dashboard.telemetry import Telemetry
 from agv.mission.job import MissionRunner
@@ -57,7 +59,8 @@ class Pace:
 
 
 class OperatorGate:
-    """MissionRunner.hold for the dashboard: pause, stop, tuning, lay-area requests."""
+    """The runner's hold (MissionRunner.set_hold) for the dashboard: pause, stop, tuning,
+    lay-area requests."""
 
     def __init__(
         self,
@@ -107,14 +110,14 @@ class OperatorGate:
         self.telemetry.publish_wheels_stopped()
 
     def apply_requests(self) -> None:
-        """New tuning into the PID and the speed profile; lay the areas asked for."""
+        """New tuning into the runner (MissionRunner.tune); lay the areas asked for."""
         version, tuning = self.controls.tuning()
         if version != self._tuning_version:
             self._tuning_version = version
-            control = self.runner.config.control
-            control.kp, control.ki, control.kd = tuning.kp, tuning.ki, tuning.kd
-            control.cruise_speed_mm_s = tuning.cruise_speed_mm_s
-            self.runner.follower.set_gains(tuning.kp, tuning.ki, tuning.kd)
+            try:
+                self.runner.tune(**asdict(tuning))
+            except ConfigError as error:  # a start value from the config file out of range
+                self.telemetry.publish_note(f"tuning not applied: {error}")
         if self.lay_area is not None:
             for _ in range(self.controls.take_lay_area_requests()):
                 self.lay_area()

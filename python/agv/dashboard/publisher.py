@@ -1,4 +1,4 @@
-"""Publishes the robot loop into the dashboard's telemetry, through the mission's listeners.
+"""Publishes the robot loop into the dashboard's telemetry, as an observer of the mission.
 
 Every tick: a control sample, the pose and the observation; the onboard frame with the
 pipeline's overlay as JPEG at a bounded rate (15 fps of wall time while a page watches, 1 fps
@@ -19,7 +19,8 @@ import requests
 
 from agv.dashboard.telemetry import ControlSample, Telemetry
 from agv.edge_client import Delivery, EdgeError, auth_headers, read_bounded
-from agv.mission.job import MissionRunner, TickRecord
+from agv.mission.job import MissionRunner
+from agv.mission.observer import SeenFrame, TickRecord
 from agv.mission.states import MissionState, Transition
 
 FRAME_PERIOD_WATCHED_S = 1.0 / 15.0
@@ -34,7 +35,7 @@ OBSERVATION_FIELDS = (
 
 
 class LivePublisher:
-    """Subscribes to one MissionRunner and keeps a Telemetry up to date."""
+    """Observes one MissionRunner (a MissionObserver) and keeps a Telemetry up to date."""
 
     def __init__(
         self,
@@ -51,27 +52,16 @@ class LivePublisher:
         self.edge_url = edge_url.rstrip("/")
         self.true_pose = true_pose
         self._wall_s = wall_s
-        self._last_frame: Any = None
         self._next_frame_s = 0.0
         self._job: dict[str, Any] = {}
         self._fetches: list[threading.Thread] = []
 
     def attach(self) -> None:
-        """Subscribe to the runner's ticks, state changes and deliveries."""
-        self.runner.tick_listeners.append(self.on_tick)
-        self.runner.log.listeners.append(self.on_transition)
-        self.runner.delivery_listeners.append(self.on_delivery)
-        inner = self.runner.frame_source
-
-        def remembered(t_s: float) -> Any:
-            frame = inner(t_s)
-            self._last_frame = frame
-            return frame
-
-        self.runner.frame_source = remembered
+        """Observe the runner's ticks, frames, state changes and deliveries."""
+        self.runner.observe(self)
 
     def on_tick(self, record: TickRecord) -> None:
-        """One control tick: sample, pose, and (when due) the overlaid frame."""
+        """One control tick: control sample, observation and pose."""
         obs = record.observation
         summary = _observation_summary(obs)
         error = float(obs.error) if obs is not None and obs.path_found else float("nan")
@@ -85,22 +75,20 @@ class LivePublisher:
             self.telemetry.publish_pose(
                 truth.x_mm, truth.y_mm, truth.heading_rad, source="true", estimate=estimate
             )
-        if obs is not None and self._last_frame is not None:
-            self._maybe_publish_frame(obs)
 
-    def _maybe_publish_frame(self, obs: Any) -> None:
-        """Encode the frame with the overlay if the rate allows it."""
+    def on_frame(self, frame: SeenFrame) -> None:
+        """The frame the pipeline looked at: encoded with its overlay if the rate allows it."""
         now_s = self._wall_s()
         if now_s < self._next_frame_s:
             return
         watched = self.telemetry.watched()
         self._next_frame_s = now_s + (FRAME_PERIOD_WATCHED_S if watched else FRAME_PERIOD_IDLE_S)
-        drawn = self.runner.pipeline.draw_overlay(self._last_frame.image_bgr, obs)
+        drawn = frame.overlay_bgr()
         ok, jpeg = cv2.imencode(".jpg", drawn, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         if ok:
             self.telemetry.publish_frame(jpeg.tobytes())
 
-    def on_transition(self, transition: Transition) -> None:
+    def on_state(self, transition: Transition) -> None:
         """A state change: its reason, and the job it belongs to."""
         self.telemetry.publish_state(transition.target.value, transition.reason, transition.t_s)
         if self._job.get("number") != transition.job:

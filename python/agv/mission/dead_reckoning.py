@@ -63,6 +63,13 @@ class DeadReckoning:
         if heading_rad is not None:
             self.pose.heading_rad = wrap_angle(heading_rad)
 
+    def pull_toward(self, x_mm: float, y_mm: float, heading_rad: float, gain: float) -> None:
+        """Move the pose the fraction gain of the way toward a map pose known to be near (the
+        tape under the track centre while the line is centred): a soft correction, every tick."""
+        self.pose.x_mm += gain * (x_mm - self.pose.x_mm)
+        self.pose.y_mm += gain * (y_mm - self.pose.y_mm)
+        self.pose.heading_rad += gain * wrap_angle(heading_rad - self.pose.heading_rad)
+
     @property
     def speed_mm_s(self) -> float:
         """Current modelled forward speed."""

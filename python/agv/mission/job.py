@@ -9,13 +9,14 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from agv.config import AgvConfig
+from agv.config import AgvConfig, check_tuning
 from agv.edge_client import RETRY_STATUSES, Delivery, EdgeError
 from agv.hardware.interface import HardwareError, Robot
 from agv.map import CellMap, Leg, cell_to_robot, plan_route
 from agv.mission.camera_watch import CameraWatch
 from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.line_follow import LineFollower
+from agv.mission.observer import Hold, MissionObserver, SeenFrame, TickRecord
 from agv.mission.placement import ArmPlanner, PlacementError
 from agv.mission.route_runner import DriveContext, follow_leg, turned_since
 from agv.mission.states import MissionState, StateLog
@@ -53,16 +54,6 @@ class JobResult:
     error_samples: list[float] = field(default_factory=list)
 
 
-@dataclass
-class TickRecord:
-    """What each tick leaves for the report and the dashboard."""
-
-    t_s: float
-    pose: Pose
-    command: WheelCommand
-    observation: Any
-
-
 class MissionRunner:
     """Drives jobs on one robot backend with the C++ pipeline, one fixed-rate loop per motion."""
 
@@ -89,13 +80,14 @@ class MissionRunner:
         # None: asking the edge server takes the clock time it takes (hardware); a number: the
         # clock advances by exactly this much per request (the sim, so runs repeat exactly)
         self.edge_latency_s = edge_latency_s
-        # called every tick with what the loop did (a dashboard or a recorder subscribes here)
+        # called every tick with what the loop did (a recorder subscribes here; a display
+        # subscribes to everything at once with observe)
         self.tick_listeners: list[Callable[[TickRecord], None]] = []
+        # called after the tick's listeners with the frame the pipeline looked at, if any
+        self.frame_listeners: list[Callable[[SeenFrame], None]] = []
         # called with each delivery the edge server gives (the dashboard fetches its drawing)
         self.delivery_listeners: list[Callable[[Delivery], None]] = []
-        # called at the start of every tick (the operator's pause and stop): blocks while the
-        # robot must stand, returns the clock seconds it held, raises MissionAbortError to stop
-        self.hold: Callable[[], float] | None = None
+        self._hold: Hold | None = None  # the operator's pause and stop: set_hold
         # in the sim the edge server is a real process: a wait for it to come back must pass
         # on the wall clock as well as on the sim clock (on hardware the clock is the wall)
         self.wall_sleep_s: Callable[[float], None] = time.sleep
@@ -111,6 +103,38 @@ class MissionRunner:
         )
         self.follower = LineFollower(config.control, config.vehicle)
 
+    def observe(self, observer: MissionObserver) -> None:
+        """Show the observer every tick, looked-at frame, state change and delivery from now on."""
+        self.tick_listeners.append(observer.on_tick)
+        self.frame_listeners.append(observer.on_frame)
+        self.log.listeners.append(observer.on_state)
+        self.delivery_listeners.append(observer.on_delivery)
+
+    def set_hold(self, hold: Hold | None) -> None:
+        """Ask hold at the start of every tick and every stand (None: never hold)."""
+        self._hold = hold
+
+    def tune(
+        self,
+        *,
+        kp: float | None = None,
+        ki: float | None = None,
+        kd: float | None = None,
+        cruise_speed_mm_s: float | None = None,
+    ) -> None:
+        """New PID gains (a fresh PID) and cruise speed from the next tick on; the values not
+        given stay. A value outside its tuning range (config.TUNING_RANGES) is a ConfigError,
+        and then nothing changes."""
+        given = {"kp": kp, "ki": ki, "kd": kd, "cruise_speed_mm_s": cruise_speed_mm_s}
+        values = {name: value for name, value in given.items() if value is not None}
+        for name, value in values.items():
+            check_tuning(name, value)
+        control = self.config.control
+        for name, value in values.items():
+            setattr(control, name, value)
+        if values.keys() & {"kp", "ki", "kd"}:
+            self.follower.set_gains(control.kp, control.ki, control.kd)
+
     def reset_pose(self, x_mm: float, y_mm: float, heading_rad: float) -> None:
         """The robot was put down at a known pose (by a person): restart the dead reckoning."""
         self.wheels.stop()
@@ -118,10 +142,14 @@ class MissionRunner:
         self.follower.reset()
 
     def context(self, index: int) -> DriveContext:
-        """The shared state of the behaviours of job `index`."""
-        return DriveContext(
-            self.config, self.follower, self.dr, self.log, index, self.robot.clock.now_s
-        )
+        """The parts the behaviours of job `index` drive with; their state changes go to the
+        log as this job's, at the clock's time."""
+        now_s = self.robot.clock.now_s
+
+        def change(state: MissionState, reason: str) -> None:
+            self.log.change(now_s(), index, state, reason)
+
+        return DriveContext(self.config, self.follower, self.dr, change)
 
     def run_job(self, index: int, exclude: Iterable[int]) -> JobResult:
         """Carry out one job; every failure ends in a stopped robot and a reason, never a raise."""
@@ -148,22 +176,22 @@ class MissionRunner:
             self.holding = True
         ctx.change(MissionState.REQUEST, "object held")
         delivery = self._ask_edge(exclude)
-        self._accept(ctx, result, delivery)
+        self._accept(result, delivery)
         route = plan_route(self.cell_map, delivery.destination)
         ctx.change(MissionState.FOLLOW, f"route to destination {delivery.destination} planned")
-        self.drive(ctx, follow_leg(ctx, route.outbound), result)
+        self.drive(follow_leg(ctx, route.outbound), result)
         self._place(ctx, result, delivery)
         if result.creep_mm != 0.0:
             ctx.change(
                 MissionState.CREEP, f"object placed: back {result.creep_mm:+.0f} mm to the path"
             )
-            self.drive(ctx, self._creep(-result.creep_mm), result)
+            self.drive(self._creep(-result.creep_mm), result)
         ctx.change(MissionState.UTURN, "object placed, on the path")
-        self.drive(ctx, self._u_turn(ctx, _start_heading_rad(route.back)), result)
+        self.drive(self._u_turn(_start_heading_rad(route.back)), result)
         ctx.change(MissionState.RETURN, "turned toward the source")
-        self.drive(ctx, follow_leg(ctx, route.back), result)
+        self.drive(follow_leg(ctx, route.back), result)
         ctx.change(MissionState.UTURN, "at the source")
-        self.drive(ctx, self._u_turn(ctx, _start_heading_rad(route.outbound)), result)
+        self.drive(self._u_turn(_start_heading_rad(route.outbound)), result)
 
     def _ask_edge(self, exclude: Iterable[int]) -> Delivery:
         """Ask, and while the server is unavailable (unreachable, timed out, 502/503/504) ask
@@ -199,8 +227,8 @@ class MissionRunner:
         the operator's pause and stop still honoured."""
         clock = self.robot.clock
         self.wheels.stop()
-        if self.hold is not None:
-            self.hold()
+        if self._hold is not None:
+            self._hold()
         started_s = clock.now_s()
         if self.edge_latency_s is not None:
             self.wall_sleep_s(duration_s)
@@ -220,7 +248,7 @@ class MissionRunner:
                 waited_s = time.perf_counter() - wall_s
             clock.sleep_until(asked_s + waited_s)
 
-    def _accept(self, ctx: DriveContext, result: JobResult, delivery: Delivery) -> None:
+    def _accept(self, result: JobResult, delivery: Delivery) -> None:
         if delivery.destination not in self.cell_map.destinations:
             raise MissionAbortError(
                 f"edge server chose destination {delivery.destination}: not on map"
@@ -231,7 +259,7 @@ class MissionRunner:
         for listener in self.delivery_listeners:
             listener(delivery)
 
-    def _u_turn(self, ctx: DriveContext, heading_rad: float) -> Behaviour:
+    def _u_turn(self, heading_rad: float) -> Behaviour:
         """Turn (rightwards) onto heading_rad, the start of the next leg, closed by the line.
 
         Aiming at the leg's heading rather than at a fixed 180 degrees takes out whatever
@@ -264,7 +292,7 @@ class MissionRunner:
                 f"drop point {x_r:.0f} mm ahead: creep {bounded_mm:+.0f} mm"
                 + ("" if bounded_mm == creep_mm else f" (of {creep_mm:+.0f} mm needed, the most)"),
             )
-            self.drive(ctx, self._creep(bounded_mm), result)
+            self.drive(self._creep(bounded_mm), result)
             result.creep_mm = bounded_mm
             x_r, y_r = cell_to_robot(*target, self.dr.pose)
             if bounded_mm != creep_mm:  # crept as far as allowed: refuse if still out of reach
@@ -284,7 +312,7 @@ class MissionRunner:
         yield from settle(self.config.turn.settle_ticks)
         return None
 
-    def drive(self, ctx: DriveContext, behaviour: Behaviour, result: JobResult) -> Any:
+    def drive(self, behaviour: Behaviour, result: JobResult) -> Any:
         """Run a behaviour in the fixed-rate loop until it returns; the wheels stop after it.
 
         Every tick takes the newest frame, whether the behaviour looks at it or not (a blind
@@ -301,7 +329,7 @@ class MissionRunner:
 
         def tick(t_s: float) -> bool:
             nonlocal command, last_t_s, deadline_s
-            held_s = self.hold() if self.hold is not None else 0.0
+            held_s = self._hold() if self._hold is not None else 0.0
             if held_s > 0.0:  # paused (on hardware the clock ran on): the robot stood still
                 last_t_s += held_s
                 deadline_s += held_s
@@ -326,9 +354,9 @@ class MissionRunner:
                 raise MissionAbortError(f"job exceeded {self.config.run.job_timeout_s:.0f} s")
             if camera.must_stop(tick_in, command):
                 self.wheels.stop()
-                raise MissionAbortError(self._camera_lost(ctx, tick_in, command))
+                raise MissionAbortError(self._camera_lost(tick_in, command))
             self.wheels.set(command.left, command.right)
-            self._record_tick(result, t_s, command, observation)
+            self._record_tick(result, t_s, command, observation, frame)
             return True
 
         try:
@@ -343,21 +371,27 @@ class MissionRunner:
         line.max_dark_fraction)."""
         return self.pipeline.process(frame.image_bgr)
 
-    def _camera_lost(self, ctx: DriveContext, tick: TickInput, command: WheelCommand) -> str:
+    def _camera_lost(self, tick: TickInput, command: WheelCommand) -> str:
         """The abort reason when the camera went silent in a motion: how long, in which phase."""
         motion = "turning" if command.left * command.right < 0.0 else "driving"
         sight = "looking" if command.look else "blind"
-        last = ctx.log.transitions[-1].reason if ctx.log.transitions else ""
+        last = self.log.transitions[-1].reason if self.log.transitions else ""
         pose = self.dr.pose
         return (
             f"no camera frame for {tick.no_frame_s:.2f} s while {motion} {sight} in "
-            f"{ctx.log.state.value} ({last}): stopped at ({pose.x_mm:.0f}, {pose.y_mm:.0f}) mm"
+            f"{self.log.state.value} ({last}): stopped at ({pose.x_mm:.0f}, {pose.y_mm:.0f}) mm"
         )
 
     def _record_tick(
-        self, result: JobResult, t_s: float, command: WheelCommand, observation: Any
+        self,
+        result: JobResult,
+        t_s: float,
+        command: WheelCommand,
+        observation: LineObservation | None,
+        frame: Any,
     ) -> None:
-        """The driven path and tracking errors into the result; the tick to the listeners."""
+        """The driven path and tracking errors into the result; the tick (and the frame looked
+        at) to the listeners."""
         pose = self.dr.pose
         result.path_mm.append((t_s, pose.x_mm, pose.y_mm))
         if observation is not None and observation.path_found:
@@ -366,6 +400,10 @@ class MissionRunner:
             record = TickRecord(t_s, pose, command, observation)
             for listener in self.tick_listeners:
                 listener(record)
+        if observation is not None and self.frame_listeners:
+            seen = SeenFrame(t_s, frame.image_bgr, observation, self.pipeline.draw_overlay)
+            for frame_listener in self.frame_listeners:
+                frame_listener(seen)
 
 
 def _start_heading_rad(leg: Leg) -> float:

@@ -42,6 +42,12 @@ class LineFollower:
         left, right = mix_wheels(base, u, 1.0)
         return WheelCommand(left, right)
 
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """The PID's gains in force: kp, ki, kd."""
+        params = self._pid.parameters
+        return params.kp, params.ki, params.kd
+
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
         """New PID gains from the next update on (a fresh PID: its history restarts)."""
         params = self._pid.parameters  # a copy: the other parameters stay

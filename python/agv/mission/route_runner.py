@@ -1,7 +1,8 @@
 """Route execution: follow a leg of the route plan through its junctions to its terminal.
 
-Junctions and terminals are found by the camera (debounced over frames) inside a window that
-the dead reckoning predicts; each detection corrects the dead reckoning at that known map point.
+Junctions and terminals are found by the camera (debounced over frames, landmark_watch.py)
+inside a window that the dead reckoning predicts; each detection corrects the dead reckoning at
+that known map point. Each phase of a leg gets the leg's last map fix and returns the new one.
 """
 
 from __future__ import annotations
@@ -10,16 +11,16 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-
-from agv.config import AgvConfig
-from agv.map import Action, Leg, RouteStep
+from agv.config import AgvConfig, ControlConfig, JunctionConfig, VehicleConfig
+from agv.map import Action, Leg, RouteStep, wrap_angle
 from agv.mission.curve_reference import CurveReference
 from agv.mission.dead_reckoning import DeadReckoning
-from agv.mission.junction_debounce import Debouncer, slip_extra_mm
+from agv.mission.junction_debounce import slip_extra_mm
+from agv.mission.landmark_watch import LandmarkKind, LandmarkWatch, Sighting, TapeCoverage
 from agv.mission.line_follow import LineFollower
+from agv.mission.polyline import arc_position_mm, nearest_on_polyline
 from agv.mission.speed_profile import CurveSpeedLimit, approach_speed_mm_s
-from agv.mission.states import MissionState, StateLog
+from agv.mission.states import MissionState
 from agv.mission.ticks import (
     STAND_AND_LOOK,
     STOP,
@@ -30,25 +31,51 @@ from agv.mission.ticks import (
     frame_overdue,
 )
 from agv.mission.turns import search_line, settle, turn_to_line
-from agv.vision import JunctionType, LineObservation
 
 
-@dataclass
+@dataclass(frozen=True)
 class DriveContext:
-    """What the behaviours of one job share."""
+    """The parts the behaviours of one job drive with, the same for the whole job: the
+    configuration, the line follower, the dead reckoning, and `change`, which logs a state
+    change of this job with its reason. What a leg's phases learn (the map fix) they pass on."""
 
     config: AgvConfig
     follower: LineFollower
     dr: DeadReckoning
-    log: StateLog
-    job: int
-    now_s: Callable[[], float]
-    fix_s_mm: float | None = None  # arc position of the last map fix on the current leg
-    fix_travelled_mm: float = 0.0  # dead-reckoning travel at that fix
+    change: Callable[[MissionState, str], None]
 
-    def change(self, state: MissionState, reason: str) -> None:
-        """Log a state change of this job with its reason."""
-        self.log.change(self.now_s(), self.job, state, reason)
+
+@dataclass(frozen=True)
+class MapFix:
+    """The leg's last map fix: the arc position of a known map point and the dead reckoning's
+    travel there. Every later arc position follows from the travel since."""
+
+    s_mm: float
+    travelled_mm: float
+
+    def s_at(self, travelled_mm: float) -> float:
+        """The arc position on the leg after travelled_mm of dead-reckoned travel."""
+        return travelled_mm - (self.travelled_mm - self.s_mm)
+
+
+@dataclass(frozen=True)
+class LegGuide:
+    """A leg with what following it needs: its curve speed limit and its curve reference."""
+
+    leg: Leg
+    speed_limit: CurveSpeedLimit
+    reference: CurveReference | None
+
+    @classmethod
+    def of(cls, leg: Leg, control: ControlConfig) -> LegGuide:
+        """The guide of one leg under the control section's limits."""
+        speed_limit = CurveSpeedLimit(
+            leg.polyline_mm,
+            control.max_curve_rate_rad_s,
+            control.cruise_speed_mm_s,
+            control.brake_decel_mm_s2,
+        )
+        return cls(leg, speed_limit, curve_reference(control, leg))
 
 
 def turned_since(dr: DeadReckoning) -> Callable[[], float]:
@@ -57,9 +84,7 @@ def turned_since(dr: DeadReckoning) -> Callable[[], float]:
     last = [start_rad, 0.0]
 
     def turned() -> float:
-        step = math.atan2(
-            math.sin(dr.pose.heading_rad - last[0]), math.cos(dr.pose.heading_rad - last[0])
-        )
+        step = wrap_angle(dr.pose.heading_rad - last[0])
         last[0] = dr.pose.heading_rad
         last[1] += step
         return last[1]
@@ -67,79 +92,30 @@ def turned_since(dr: DeadReckoning) -> Callable[[], float]:
     return turned
 
 
-def _project_onto_polyline(
-    polyline_mm: np.ndarray, x_mm: float, y_mm: float
-) -> tuple[int, float, np.ndarray, np.ndarray]:
-    """Index i and parameter t of the nearest segment, the nearest point and the segment vectors."""
-    a, b = polyline_mm[:-1], polyline_mm[1:]
-    d = b - a
-    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
-    t = np.clip(np.einsum("ij,ij->i", np.array([x_mm, y_mm]) - a, d) / length2, 0.0, 1.0)
-    nearest = a + d * t[:, None]
-    i = int(np.argmin(np.hypot(nearest[:, 0] - x_mm, nearest[:, 1] - y_mm)))
-    return i, float(t[i]), nearest[i], d
-
-
-def arc_position_mm(polyline_mm: np.ndarray, x_mm: float, y_mm: float) -> float:
-    """Distance along the polyline of its point nearest to (x, y)."""
-    i, t, _, d = _project_onto_polyline(polyline_mm, x_mm, y_mm)
-    seg = np.hypot(d[:, 0], d[:, 1])
-    return float(np.sum(seg[:i]) + t * seg[i])
+def curve_reference(control: ControlConfig, leg: Leg) -> CurveReference | None:
+    """The leg's curve reference for the follower; None when control.curve_lookahead_mm is 0."""
+    if control.curve_lookahead_mm <= 0.0:
+        return None
+    return CurveReference(
+        leg.polyline_mm, control.curve_lookahead_mm, control.curve_lateral_mm_per_error
+    )
 
 
 def follow_leg(ctx: DriveContext, leg: Leg) -> Behaviour:
     """Drive a whole leg: each junction's action, then stop at the terminal. Returns None."""
     pose = ctx.dr.pose
-    s_start_mm = arc_position_mm(leg.polyline_mm, pose.x_mm, pose.y_mm)
-    s_origin = ctx.dr.travelled_mm - s_start_mm
-    ctx.fix_s_mm, ctx.fix_travelled_mm = s_start_mm, ctx.dr.travelled_mm
-    control = ctx.config.control
-    curve = CurveSpeedLimit(
-        leg.polyline_mm,
-        control.max_curve_rate_rad_s,
-        control.cruise_speed_mm_s,
-        control.brake_decel_mm_s2,
-    )
-    reference = curve_reference(ctx.config, leg)
+    fix = MapFix(arc_position_mm(leg.polyline_mm, pose.x_mm, pose.y_mm), ctx.dr.travelled_mm)
+    guide = LegGuide.of(leg, ctx.config.control)
     for step in leg.steps:
-        if step.distance_mm < ctx.dr.travelled_mm - s_origin:
+        if step.distance_mm < fix.s_at(ctx.dr.travelled_mm):
             continue
-        s_origin = yield from _to_junction(ctx, leg, step, s_origin, curve, reference)
+        fix = yield from _to_junction(ctx, guide, step, fix)
         if step.action == Action.STRAIGHT:
-            yield from _pass_straight(ctx, step, s_origin)
+            yield from _pass_straight(ctx, step, fix)
         else:
-            s_origin = yield from _turn_at(ctx, step)
-    yield from _to_terminal(ctx, leg, s_origin, curve, reference)
+            fix = yield from _turn_at(ctx, step)
+    yield from _to_terminal(ctx, guide, fix)
     return None
-
-
-def _junction_seen(observation: LineObservation | None, step: RouteStep) -> bool:
-    """The frame shows a junction that has the exit the planned action needs."""
-    if observation is None or not observation.path_found:
-        return False
-    if observation.junction == JunctionType.none:
-        return False
-    if step.action == Action.LEFT:
-        return bool(observation.left_exit)
-    if step.action == Action.RIGHT:
-        return bool(observation.right_exit)
-    return bool(observation.left_exit or observation.right_exit)
-
-
-def nearest_on_polyline(
-    polyline_mm: np.ndarray, x_mm: float, y_mm: float
-) -> tuple[float, float, float]:
-    """The point of the polyline nearest to (x, y) and the polyline's heading there."""
-    i, _, nearest, d = _project_onto_polyline(polyline_mm, x_mm, y_mm)
-    return float(nearest[0]), float(nearest[1]), math.atan2(float(d[i, 1]), float(d[i, 0]))
-
-
-def curve_reference(config: AgvConfig, leg: Leg) -> CurveReference | None:
-    """The leg's curve reference for the follower; None when control.curve_lookahead_mm is 0."""
-    c = config.control
-    if c.curve_lookahead_mm <= 0.0:
-        return None
-    return CurveReference(leg.polyline_mm, c.curve_lookahead_mm, c.curve_lateral_mm_per_error)
 
 
 class _Follow:
@@ -165,16 +141,7 @@ class _Follow:
         obs = tick.observation
         control = self.ctx.config.control
         if obs is None:
-            # stand (and look) before the drive loop's frame timeout would pass: a camera back
-            # within frame_lost_abort_s lets the following go on
-            if frame_overdue(tick, control.frame_timeout_s):
-                self.command = STAND_AND_LOOK
-            if tick.no_frame_s > control.frame_lost_abort_s:
-                raise MissionAbortError(
-                    f"no camera frame for {tick.no_frame_s:.1f} s (frame_lost_abort_s = "
-                    f"{control.frame_lost_abort_s:g}): stopped at ({self.ctx.dr.pose.x_mm:.0f}, "
-                    f"{self.ctx.dr.pose.y_mm:.0f}) mm"
-                )
+            self._stand_for_the_camera(tick, control)
             return True
         if not obs.path_found:
             self.lost_frames += 1
@@ -190,17 +157,22 @@ class _Follow:
         )
         if self.leg is not None and abs(float(obs.error)) <= control.snap_error_max:
             pose = self.ctx.dr.pose
-            x_mm, y_mm, heading_rad = nearest_on_polyline(
-                self.leg.polyline_mm, pose.x_mm, pose.y_mm
-            )
-            gain = control.snap_gain_per_tick
-            pose.x_mm += gain * (x_mm - pose.x_mm)
-            pose.y_mm += gain * (y_mm - pose.y_mm)
-            turn_rad = math.atan2(
-                math.sin(heading_rad - pose.heading_rad), math.cos(heading_rad - pose.heading_rad)
-            )
-            pose.heading_rad += gain * turn_rad
+            on_tape = nearest_on_polyline(self.leg.polyline_mm, pose.x_mm, pose.y_mm)
+            self.ctx.dr.pull_toward(*on_tape, control.snap_gain_per_tick)
         return True
+
+    def _stand_for_the_camera(self, tick: TickInput, control: ControlConfig) -> None:
+        """No frame: stand (and look) before the drive loop's frame timeout would pass (a
+        camera back within frame_lost_abort_s lets the following go on), then abort."""
+        if frame_overdue(tick, control.frame_timeout_s):
+            self.command = STAND_AND_LOOK
+        if tick.no_frame_s > control.frame_lost_abort_s:
+            pose = self.ctx.dr.pose
+            raise MissionAbortError(
+                f"no camera frame for {tick.no_frame_s:.1f} s (frame_lost_abort_s = "
+                f"{control.frame_lost_abort_s:g}): stopped at ({pose.x_mm:.0f}, "
+                f"{pose.y_mm:.0f}) mm"
+            )
 
 
 def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
@@ -208,11 +180,10 @@ def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
     ctx.change(MissionState.SEARCH, f"no path for {follow.lost_frames} frames")
     lost = ctx.config.line_lost
     yield from settle(lost.settle_ticks)
-    turn = ctx.config.turn
     found = yield from search_line(
         lost.search_angle_rad,
         lost.search_rate_rad_s,
-        turn.reacquire_error_max,
+        ctx.config.turn.reacquire_error_max,
         ctx.config.vehicle,
     )
     if not found:
@@ -226,53 +197,48 @@ def _recover_line(ctx: DriveContext, follow: _Follow) -> Behaviour:
     return None
 
 
-def _to_junction(
-    ctx: DriveContext,
-    leg: Leg,
-    step: RouteStep,
-    s_origin: float,
-    curve: CurveSpeedLimit,
-    reference: CurveReference | None,
-) -> Behaviour:
-    """Follow the line until the junction is confirmed (or passed by dead reckoning)."""
-    cfg = ctx.config
-    lookahead_mm = cfg.junction.lookahead_mm
-    debounce = Debouncer(cfg.junction.debounce_frames)
-    follow = _Follow(ctx, leg, reference)
-    first_seen_travelled_mm: float | None = None
-    room_mm = slip_room_mm(cfg, leg, step)
+def _to_junction(ctx: DriveContext, guide: LegGuide, step: RouteStep, fix: MapFix) -> Behaviour:
+    """Follow the line until the junction is confirmed (or passed by dead reckoning); returns
+    the map fix after it (the junction's, or the one before when it went unseen)."""
+    j = ctx.config.junction
+    watch = LandmarkWatch(LandmarkKind.junction(step.action, j), step.distance_mm, j.window_mm)
+    follow = _Follow(ctx, guide.leg, guide.reference)
+    room_mm = slip_room_mm(j, guide.leg, step)
     while True:
         tick: TickInput = yield follow.command
-        to_go_mm = step.distance_mm - (tick.travelled_mm - s_origin)
-        extra_mm = slip_extra_mm(
-            tick.travelled_mm - ctx.fix_travelled_mm, cfg.junction.slip_allowance, room_mm
-        )
-        far_mm = cfg.junction.window_mm + extra_mm  # how far past the first sight it may come
-        in_window = -far_mm <= to_go_mm - lookahead_mm <= cfg.junction.window_mm
-        seen = in_window and _junction_seen(tick.observation, step)
-        if seen and first_seen_travelled_mm is None:
-            first_seen_travelled_mm = tick.travelled_mm
-        elif not seen:
-            first_seen_travelled_mm = None
-        if debounce.update(seen) and first_seen_travelled_mm is not None:
-            since_mm = tick.travelled_mm - first_seen_travelled_mm
-            _learn_grip(ctx, step.distance_mm - lookahead_mm, first_seen_travelled_mm)
-            _correct_before(ctx, step, lookahead_mm - since_mm)
-            ctx.change(MissionState.JUNCTION, f"{step.junction} seen, action {step.action.value}")
-            return first_seen_travelled_mm - (step.distance_mm - lookahead_mm)
-        if to_go_mm < lookahead_mm - far_mm:
+        s_mm = fix.s_at(tick.travelled_mm)
+        extra_mm = slip_extra_mm(tick.travelled_mm - fix.travelled_mm, j.slip_allowance, room_mm)
+        far_mm = j.window_mm + extra_mm  # how far past the first sight it may come
+        sighting = watch.update(tick, s_mm, ctx.dr.speed_mm_s, far_mm)
+        if sighting is not None:
+            return _fix_at_junction(ctx, step, fix, sighting)
+        if watch.left_behind(far_mm):
             ctx.change(MissionState.JUNCTION, f"{step.junction} not seen: acting on dead reckoning")
-            return s_origin
-        s_mm = tick.travelled_mm - s_origin
-        speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, s_mm)
+            return fix
+        speed = _approach_speed(ctx.config.control, watch.ahead_mm, guide.speed_limit, s_mm)
         if not follow.step(tick, speed, s_mm):
             yield from _recover_line(ctx, follow)
 
 
-def slip_room_mm(cfg: AgvConfig, leg: Leg, step: RouteStep) -> float:
+def _fix_at_junction(ctx: DriveContext, step: RouteStep, fix: MapFix, sighting: Sighting) -> MapFix:
+    """The junction confirmed: learn the grip, correct the dead reckoning; the new map fix."""
+    lookahead_mm = ctx.config.junction.lookahead_mm
+    new_fix = _refix(
+        ctx.dr,
+        ctx.config.vehicle,
+        fix,
+        step.distance_mm - lookahead_mm,
+        sighting.first_travelled_mm,
+    )
+    _correct_before(ctx.dr, step, lookahead_mm - sighting.since_mm)
+    ctx.change(MissionState.JUNCTION, f"{step.junction} seen, action {step.action.value}")
+    return new_fix
+
+
+def slip_room_mm(junction: JunctionConfig, leg: Leg, step: RouteStep) -> float:
     """How far step's window may grow past its far edge before it would reach the window of
     the next landmark on the leg (the next junction's, or the terminal's near edge)."""
-    j = cfg.junction
+    j = junction
     later = [s.distance_mm for s in leg.steps if s.distance_mm > step.distance_mm]
     if later:
         next_start_mm = min(later) - j.lookahead_mm - j.window_mm
@@ -282,42 +248,44 @@ def slip_room_mm(cfg: AgvConfig, leg: Leg, step: RouteStep) -> float:
     return max(0.0, next_start_mm - far_edge_mm)
 
 
-def _approach_speed(cfg: AgvConfig, to_go_mm: float, curve: CurveSpeedLimit, s_mm: float) -> float:
+def _approach_speed(
+    control: ControlConfig, to_go_mm: float, curve: CurveSpeedLimit, s_mm: float
+) -> float:
     """Cruise, braking toward a point to_go_mm ahead, and never faster than the curve at s_mm."""
-    c = cfg.control
+    c = control
     speed = approach_speed_mm_s(
         to_go_mm, c.cruise_speed_mm_s, c.approach_speed_mm_s, c.brake_decel_mm_s2, c.slow_zone_mm
     )
     return min(speed, curve.at(s_mm))
 
 
-def _learn_grip(ctx: DriveContext, fix_s_mm: float, fix_travelled_mm: float) -> None:
-    """Compare the map length since the previous fix with the distance the DR drove."""
-    cfg = ctx.config.vehicle
-    if ctx.fix_s_mm is not None:
-        map_mm = fix_s_mm - ctx.fix_s_mm
-        driven_mm = fix_travelled_mm - ctx.fix_travelled_mm
-        if map_mm >= cfg.grip_min_stretch_mm:
-            ctx.dr.learn_grip(map_mm, driven_mm, cfg.grip_weight, (cfg.grip_min, cfg.grip_max))
-    ctx.fix_s_mm = fix_s_mm
-    ctx.fix_travelled_mm = fix_travelled_mm
+def _refix(
+    dr: DeadReckoning, vehicle: VehicleConfig, fix: MapFix, s_mm: float, travelled_mm: float
+) -> MapFix:
+    """A new map fix at arc position s_mm, reached after travelled_mm; the stretch since the
+    last fix (map length against the distance the dead reckoning drove) teaches the grip."""
+    map_mm = s_mm - fix.s_mm
+    driven_mm = travelled_mm - fix.travelled_mm
+    if map_mm >= vehicle.grip_min_stretch_mm:
+        dr.learn_grip(map_mm, driven_mm, vehicle.grip_weight, (vehicle.grip_min, vehicle.grip_max))
+    return MapFix(s_mm, travelled_mm)
 
 
-def _correct_before(ctx: DriveContext, step: RouteStep, behind_mm: float) -> None:
+def _correct_before(dr: DeadReckoning, step: RouteStep, behind_mm: float) -> None:
     """Snap the dead reckoning to the point behind_mm before the junction, on the arrival line."""
     c, s = math.cos(step.heading_in_rad), math.sin(step.heading_in_rad)
     x_mm, y_mm = step.position_mm
-    ctx.dr.correct(x_mm - behind_mm * c, y_mm - behind_mm * s, step.heading_in_rad)
+    dr.correct(x_mm - behind_mm * c, y_mm - behind_mm * s, step.heading_in_rad)
 
 
-def _pass_straight(ctx: DriveContext, step: RouteStep, s_origin: float) -> Behaviour:
+def _pass_straight(ctx: DriveContext, step: RouteStep, fix: MapFix) -> Behaviour:
     """Follow on across the junction until its branch has left the camera's view."""
     cfg = ctx.config
     end_mm = step.distance_mm - cfg.junction.junction_gone_mm + cfg.junction.window_mm / 4.0
     follow = _Follow(ctx)
     while True:
         tick: TickInput = yield follow.command
-        if tick.travelled_mm - s_origin >= end_mm:
+        if fix.s_at(tick.travelled_mm) >= end_mm:
             break
         if not follow.step(tick, cfg.control.approach_speed_mm_s):
             yield from _recover_line(ctx, follow)
@@ -325,8 +293,8 @@ def _pass_straight(ctx: DriveContext, step: RouteStep, s_origin: float) -> Behav
     return None
 
 
-def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
-    """Drive blind onto the junction, turn to the new branch; returns the new s origin."""
+def _drive_onto(ctx: DriveContext, step: RouteStep) -> Behaviour:
+    """Drive blind up to the junction (stopping early by the motors' lag), then settle."""
     cfg = ctx.config
     x_mm, y_mm = step.position_mm
     # blind from here: at a T the path ahead ends and the centroid would follow one branch
@@ -341,93 +309,68 @@ def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
         if ahead_mm <= stop_early_mm:
             break
     yield from settle(cfg.turn.settle_ticks)
-    angle_rad = math.atan2(
-        math.sin(step.heading_out_rad - step.heading_in_rad),
-        math.cos(step.heading_out_rad - step.heading_in_rad),
-    )
+    return None
+
+
+def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
+    """Drive blind onto the junction, turn to the new branch; returns the map fix there."""
+    cfg = ctx.config
+    yield from _drive_onto(ctx, step)
+    angle_rad = wrap_angle(step.heading_out_rad - step.heading_in_rad)
     ctx.change(MissionState.TURN, f"turning {math.degrees(angle_rad):+.0f} deg at {step.junction}")
     closed, _ = yield from turn_to_line(angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr))
     if not closed:
         raise MissionAbortError(f"turn at {step.junction} did not find the branch line")
     # position: the turn was in place on the junction; heading: the turn may have closed a little
     # early (the PID aligns the rest), so the dead reckoning keeps its own integrated heading
-    ctx.dr.correct(x_mm, y_mm)
-    ctx.fix_s_mm, ctx.fix_travelled_mm = step.distance_mm, ctx.dr.travelled_mm
+    ctx.dr.correct(*step.position_mm)
     ctx.follower.reset()
     ctx.change(MissionState.FOLLOW, f"line re-acquired after the turn at {step.junction}")
-    return ctx.dr.travelled_mm - step.distance_mm
+    return MapFix(step.distance_mm, ctx.dr.travelled_mm)
 
 
-def _to_terminal(
-    ctx: DriveContext,
-    leg: Leg,
-    s_origin: float,
-    curve: CurveSpeedLimit,
-    reference: CurveReference | None,
-) -> Behaviour:
+def _to_terminal(ctx: DriveContext, guide: LegGuide, fix: MapFix) -> Behaviour:
     """Follow to the end of the leg; stop when the ROI empties (debounced) near the tape end."""
-    cfg = ctx.config
-    lookahead_mm = cfg.junction.terminal_lookahead_mm
-    debounce = Debouncer(cfg.junction.terminal_frames)
-    follow = _Follow(ctx, leg, reference)
-    first_seen_travelled_mm: float | None = None
-    first_seen_speed_mm_s = 0.0
-    # running mean of what the tape alone covers, before the end's window
-    tape_coverage = cfg.junction.tape_coverage_prior
+    cfg, leg = ctx.config, guide.leg
+    j = cfg.junction
+    watch = LandmarkWatch(LandmarkKind.terminal(j), leg.length_mm, j.window_mm)
+    follow = _Follow(ctx, leg, guide.reference)
+    tape = TapeCoverage(j)
     while True:
         tick: TickInput = yield follow.command
-        to_go_mm = leg.length_mm - (tick.travelled_mm - s_origin)
-        near = to_go_mm - lookahead_mm <= cfg.junction.window_mm
-        obs = tick.observation
-        seen = near and obs is not None and bool(obs.terminal)
-        if seen and first_seen_travelled_mm is None:
-            first_seen_travelled_mm = tick.travelled_mm
-            first_seen_speed_mm_s = ctx.dr.speed_mm_s
-        elif not seen and obs is not None:
-            first_seen_travelled_mm = None
-        if debounce.update(seen) and first_seen_travelled_mm is not None:
-            # the ROI emptied somewhere in the tick before the first terminal frame: half a tick
-            half_tick_mm = 0.5 * first_seen_speed_mm_s * tick.dt_s
-            behind_mm = lookahead_mm - half_tick_mm - (tick.travelled_mm - first_seen_travelled_mm)
-            _correct_before_end(ctx, leg, behind_mm)
-            ctx.change(MissionState.TERMINAL, f"path ends at {leg.end}")
+        s_mm = fix.s_at(tick.travelled_mm)
+        sighting = watch.update(tick, s_mm, ctx.dr.speed_mm_s)
+        if sighting is not None:
+            _stop_at_the_end(ctx, leg, watch, sighting, tick.dt_s)
             break
-        if (
-            to_go_mm < lookahead_mm - cfg.junction.dr_stop_margin_mm
-            and first_seen_travelled_mm is None
-        ):
+        if watch.left_behind(j.dr_stop_margin_mm) and not watch.sighted:
             # something dark continues the tape (a drop area laid right behind its end) or fills
             # the view: the dead reckoning, corrected at the last junction, says it ends here
             ctx.change(MissionState.TERMINAL, f"end of {leg.end} by dead reckoning (dark beyond)")
             break
-        s_mm = tick.travelled_mm - s_origin
-        speed = _approach_speed(cfg, to_go_mm - lookahead_mm, curve, s_mm)
-        if to_go_mm - lookahead_mm < cfg.junction.window_mm / 2.0:
+        speed = _approach_speed(cfg.control, watch.ahead_mm, guide.speed_limit, s_mm)
+        if watch.ahead_mm < j.window_mm / 2.0:
             speed = min(speed, cfg.control.terminal_speed_mm_s)
-        dark_ahead = False
-        if obs is not None and obs.path_found:
-            if not near:
-                tape_coverage += cfg.junction.tape_coverage_weight * (obs.coverage - tape_coverage)
-            dark_ahead = near and (
-                obs.coverage > cfg.junction.dark_ahead_factor * tape_coverage
-                or bool(obs.left_exit or obs.right_exit)
-            )
-        blind_end = to_go_mm - lookahead_mm < cfg.junction.terminal_blind_mm
-        if seen or dark_ahead or blind_end:
+        dark_ahead = tape.dark_ahead(tick.observation, watch.in_window)
+        if watch.seen or dark_ahead or watch.ahead_mm < j.terminal_blind_mm:
             # near the end the tape only shrinks in the view; more dark (or a side exit) is the
             # drop area beyond it, whose centroid must not steer: straight on, blind, as over
             # the last few centimetres of the (straight) tape end anyway
             follow.command = ctx.follower.straight(min(speed, cfg.control.terminal_speed_mm_s))
-        elif not follow.step(tick, speed, s_mm):
-            if near:
-                continue
+        elif not follow.step(tick, speed, s_mm) and not watch.in_window:
             yield from _recover_line(ctx, follow)
     yield STOP
     return None
 
 
-def _correct_before_end(ctx: DriveContext, leg: Leg, behind_mm: float) -> None:
-    """Snap the dead reckoning to behind_mm before the leg's end, on its last heading."""
+def _stop_at_the_end(
+    ctx: DriveContext, leg: Leg, watch: LandmarkWatch, sighting: Sighting, dt_s: float
+) -> None:
+    """The terminal confirmed: correct the dead reckoning to where the ROI emptied."""
+    # the ROI emptied somewhere in the tick before the first terminal frame: half a tick
+    half_tick_mm = 0.5 * sighting.first_speed_mm_s * dt_s
+    behind_mm = watch.kind.lookahead_mm - half_tick_mm - sighting.since_mm
     c, s = math.cos(leg.end_heading_rad), math.sin(leg.end_heading_rad)
     x_mm, y_mm = (float(v) for v in leg.polyline_mm[-1])
     ctx.dr.correct(x_mm - behind_mm * c, y_mm - behind_mm * s, leg.end_heading_rad)
+    ctx.change(MissionState.TERMINAL, f"path ends at {leg.end}")
