@@ -1,4 +1,4 @@
-# `make run` and `make test` do all set-up on a fresh Debian machine (DESIGN.md section 10).
+# `make run` and `make test` do all set-up on a fresh Debian machine (see the README).
 # Each step leaves a stamp, so a second run does no set-up work and rebuilds only what changed.
 
 PYTHON      ?= python3

@@ -1,4 +1,4 @@
-"""Benchmark of whole delivery missions in the simulated cell (DESIGN.md section 11).
+"""Benchmark of whole delivery missions in the simulated cell.
 
 Random jobs over several seeds, with lighting changes before every job and track slip, each
 seed on its own sim world, camera server and real edge server (python -m edge) on loopback.

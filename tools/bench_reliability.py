@@ -1,4 +1,4 @@
-"""Reliability benchmark (issue 7): the edge server under load, and the fault matrix.
+"""Reliability benchmark: the edge server under load, and the fault matrix.
 
 Load: the edge server runs as the README runs it in production (gunicorn with
 edge/serve/gunicorn_conf.py, two workers) and fetches rendered remote-camera scenes from the camera

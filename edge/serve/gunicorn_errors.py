@@ -1,4 +1,4 @@
-"""The JSON error body of DESIGN.md section 5 for the errors gunicorn answers itself.
+"""The JSON error body (docs/http-api.md) for the errors gunicorn answers itself.
 
 gunicorn refuses a malformed or oversized request (request line too long, bad header, bad
 method) before the app runs, and answers with an HTML page of its own. Clients of the edge

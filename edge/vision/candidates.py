@@ -1,5 +1,5 @@
-"""Marker candidates from heatmap blobs (connected components above a threshold; DESIGN.md
-section 7, step 2: blobs -> candidates)."""
+"""Marker candidates from heatmap blobs (connected components above a
+threshold: blobs -> candidates)."""
 
 from __future__ import annotations
 

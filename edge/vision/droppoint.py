@@ -1,5 +1,5 @@
 """Drop point of a drop area: the middle of the near-optimal largest-inscribed-circle centres
-(DESIGN.md section 7; pole of inaccessibility after Agafonkin's polylabel, via shapely/GEOS)."""
+(pole of inaccessibility after Agafonkin's polylabel, via shapely/GEOS)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""Marker heatmap of a whole image: the U-Net run at a reduced scale over overlapping tiles
-(DESIGN.md section 7, step 2)."""
+"""Marker heatmap of a whole image: the U-Net run at a reduced scale over overlapping tiles."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Marker stage: U-Net heatmap -> candidates -> saddle refinement -> 2 x 5 layout fit ->
-recovery of missing markers (DESIGN.md section 7, step 2)."""
+recovery of missing markers."""
 
 from __future__ import annotations
 

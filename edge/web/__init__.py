@@ -36,7 +36,7 @@ def create_app(test_config: dict[str, Any] | None = None) -> Flask:
     # one byte over the bound: werkzeug cuts a chunked body at MAX_CONTENT_LENGTH silently, so
     # a body that reaches max_image_bytes + 1 is how an oversized chunked upload shows itself
     app.config.from_mapping(MAX_CONTENT_LENGTH=cfg.max_image_bytes + 1)
-    app.json.sort_keys = False  # type: ignore[attr-defined]  # keep DESIGN.md's field order
+    app.json.sort_keys = False  # type: ignore[attr-defined]  # keep the documented field order
     app.config.update({k: v for k, v in (test_config or {}).items() if k.isupper()})
     app.extensions["edge"] = EdgeService(cfg, (test_config or {}).get("model"))
 

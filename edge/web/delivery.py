@@ -20,7 +20,7 @@ UPLOAD_TYPES = ("image/jpeg", "image/png")
 
 
 def delivery_json(outcome: Outcome) -> dict[str, Any]:
-    """The 200 body of DESIGN.md section 5."""
+    """The 200 body (docs/http-api.md)."""
     res = outcome.result
     chosen = res.chosen.as_json()
     return {

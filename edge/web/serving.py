@@ -14,7 +14,7 @@ from edge.web.errors import HTTP_CODES
 
 
 class JsonErrorRequestHandler(WSGIRequestHandler):
-    """werkzeug's request handler whose protocol-level errors are DESIGN.md's JSON error."""
+    """werkzeug's request handler whose protocol-level errors are the API's JSON error."""
 
     def send_error(self, code: int, message: str | None = None, explain: str | None = None) -> None:
         """{"error": {"code", "message", "request_id"}} with the status, and close."""

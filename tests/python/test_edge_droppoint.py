@@ -1,4 +1,4 @@
-"""Drop point: the middle of the near-optimal inscribed-circle centres (DESIGN.md section 7)."""
+"""Drop point: the middle of the near-optimal inscribed-circle centres."""
 
 from __future__ import annotations
 

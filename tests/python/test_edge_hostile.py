@@ -1,7 +1,7 @@
 """Hand-made hostile requests against the edge server: huge query strings, wrong methods,
 non-image bodies, truncated and bomb-like images, other image formats, and a cameraHostname
 aimed at loopback, link-local and private addresses. Every answer is a valid result or the JSON
-error of DESIGN.md section 5 (no 500, no traceback, no HTML), refusals of the camera host happen
+error of docs/http-api.md (no 500, no traceback, no HTML), refusals of the camera host happen
 before any connection, and the server still answers a good request afterwards."""
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def edge(app: Flask) -> Iterator[str]:
 
 
 def assert_clean(status: int, content_type: str, body: bytes, request_id: str | None) -> None:
-    """A result or DESIGN.md's JSON error; never a 500, a traceback or an HTML page."""
+    """A result or the API's JSON error; never a 500, a traceback or an HTML page."""
     text = body.decode("utf-8", "replace")
     assert status != 500 and "Traceback" not in text and "<html" not in text.lower(), text[:300]
     if status >= 400:
@@ -456,7 +456,7 @@ def test_visualization_whose_log_record_is_already_gone_is_drawn_not_a_500(
 def test_an_unexpected_error_is_a_json_500_that_keeps_its_text_in_the_log(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
-    """The last resort: DESIGN.md's JSON error, no traceback, and the exception's own text
+    """The last resort: the API's JSON error, no traceback, and the exception's own text
     (here a path and an address) only in the server log. Before: echoed to the client."""
     app = create_app({"model": shared_model(), "camera_url": "http://127.0.0.1:9"})
 

@@ -1,7 +1,7 @@
 """Schemathesis against the edge server's own /openapi.json: every operation, every parameter,
 positive and negative data, undeclared methods; the app's camera is a real camera server on
 loopback serving a rendered scene. Checks: no 5xx, the response conforms to the document
-(status documented, content type, body schema) and every error is DESIGN.md's JSON error.
+(status documented, content type, body schema) and every error is the API's JSON error.
 Seeded (derandomize) and bounded (max_examples) so CI runs the same cases in a few seconds."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ FUZZ = settings(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
 # a valid request may still be refused for what the image holds: 404 unknown destination,
-# 422 no markers / no drop area (DESIGN.md section 5); everything else valid must be a 2xx.
+# 422 no markers / no drop area; everything else valid must be a 2xx.
 # The legacy cameraHostname is any string by the document but must be on the allow-list (which
 # /openapi.json does not reveal): its 400 camera_not_allowed is the designed refusal.
 ACCEPTED = ["2xx", "404", "422"]

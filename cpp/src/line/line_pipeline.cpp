@@ -1,4 +1,4 @@
-// The fast line pipeline (DESIGN.md section 6) after the original demo's follow_line
+// The fast line pipeline after the original demo's follow_line
 // (ICONgroupCWC/Demo.Percom23, selection_robot.ipynb), computed on the ROI and its filter margin.
 #include <agv/line/line_pipeline.hpp>
 

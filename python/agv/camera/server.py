@@ -1,4 +1,4 @@
-"""Flask app of the camera server (DESIGN.md section 5) and an in-process background runner."""
+"""Flask app of the camera server (docs/http-api.md) and an in-process background runner."""
 
 from __future__ import annotations
 

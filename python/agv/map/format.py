@@ -1,4 +1,4 @@
-"""The YAML map of the cell (DESIGN.md section 4): loading, validation, the shipped maps."""
+"""The YAML map of the cell (docs/frames.md): loading, validation, the shipped maps."""
 
 from __future__ import annotations
 

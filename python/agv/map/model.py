@@ -1,4 +1,4 @@
-"""The cell map's data model (DESIGN.md section 4): nodes, tape edges, terminals, markers."""
+"""The cell map's data model (docs/frames.md): nodes, tape edges, terminals, markers."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Differential-drive kinematics (Siegwart & Nourbakhsh, Introduction to Autonomous Mobile Robots,
 section 3.2), with the motors' first-order lag modelled so commanded and driven speeds agree.
-The cell frame's z axis points down (DESIGN.md section 4, the map): a left track faster than the
+The cell frame's z axis points down (docs/frames.md): a left track faster than the
 right turns the robot right, which makes the heading grow.
 """
 

@@ -1,4 +1,4 @@
-"""Line following: the C++ PID on the pipeline's error and the C++ wheel mixer (DESIGN.md 6)."""
+"""Line following: the C++ PID on the pipeline's error and the C++ wheel mixer."""
 
 from __future__ import annotations
 

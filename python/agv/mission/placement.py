@@ -1,7 +1,6 @@
 """Placing the object: reach check and creep distance, IK targets, ruckig joint trajectories.
 
-The drop point arrives in the robot frame (converted with the robot's pose at the terminal,
-DESIGN.md section 6); arm.kinematics (C++ IK) gives the joints, arm.trajectory (ruckig) the
+The drop point arrives in the robot frame (converted with the robot's pose at the terminal); arm.kinematics (C++ IK) gives the joints, arm.trajectory (ruckig) the
 motion between them.
 """
 

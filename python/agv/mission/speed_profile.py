@@ -1,5 +1,5 @@
 """Speed profile along a leg: brake at a constant deceleration into the approach speed
-(v^2 = v_approach^2 + 2 a d, uniform deceleration; DESIGN.md section 6, "slow down before")."""
+(v^2 = v_approach^2 + 2 a d, uniform deceleration)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The floor texture: procedural wood, black tape, cross-hair markers, drop areas, objects.
 
 Wood: the classic procedural grain (a sine of a noise-warped coordinate); markers drawn after the
-real sample in ../shared/data/markers/ (white quadrants top-left and bottom-right, thin rim).
+real sample edge/data/master.png (white quadrants top-left and bottom-right, thin rim).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Onboard fisheye camera rendering: per-pixel floor rays computed once, cv2.remap per frame.
 
-Method: DESIGN.md section 8 (ray casting onto the floor plane); far rows sample a Gaussian pyramid
+Method: ray casting onto the floor plane; far rows sample a Gaussian pyramid
 of the texture, as in mip-mapping (L. Williams, "Pyramidal Parametrics", SIGGRAPH 1983).
 """
 

@@ -1,4 +1,4 @@
-// What the line pipeline reports for one frame (DESIGN.md section 6).
+// What the line pipeline reports for one frame.
 #pragma once
 
 #include <cstdint>

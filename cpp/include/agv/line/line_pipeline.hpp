@@ -1,4 +1,4 @@
-// The line pipeline of the AGV (DESIGN.md section 6), after the original demo's follow_line
+// The line pipeline of the AGV, after the original demo's follow_line
 // (ICONgroupCWC/Demo.Percom23, selection_robot.ipynb), computed on the ROI and its filter margin.
 #pragma once
 

@@ -1,4 +1,4 @@
-# Default cell of the demo platform (DESIGN.md section 4): cell frame in mm, origin at marker M0,
+# Default cell of the demo platform (docs/frames.md): cell frame in mm, origin at marker M0,
 # x along the marker row the paths reach, y toward the far row; paths and source at y < 0.
 # The cell frame's z axis points down into the floor (the remote camera looks down with u ~ x,
 # v ~ y), so a heading that grows (from +x toward +y) is a physical right turn.
