@@ -15,7 +15,7 @@ from enum import StrEnum
 import cv2
 import numpy as np
 
-from agv.vision.line_follower import LineParams
+from agv._core import LineParams
 
 _PIPELINE = LineParams()  # the pipeline's default frame and ROI; the truth is at the ROI's middle
 FRAME_SIZE_PX = _PIPELINE.image_width_px  # square frames
