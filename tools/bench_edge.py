@@ -234,7 +234,9 @@ def post_timed(
 
 def run_conditions(args: argparse.Namespace) -> dict[str, Any]:
     """Every scene under every named condition, one request each over HTTP; the summary."""
-    app = create_app({"TESTING": True})
+    # every request a full marker search: consecutive conditions of one seed share the marker
+    # positions, so the warm path would measure the re-check, not the detector
+    app = create_app({"TESTING": True, "warm_markers": False})
     names: list[str] = args.condition_names
     rows: list[dict[str, Any]] = []
     skipped: list[dict[str, Any]] = []
