@@ -122,8 +122,11 @@ def test_the_robot_notebook_drops_at_the_right_shape(
     servers: dict[str, str], scene: SyntheticScene, camera: str
 ) -> None:
     failures: list[str] = []
-    # the turned camera's photo is another JPEG of the same cell: the same answer within 1 mm
-    tol_mm = 0.02 if camera == "upright" else 1.0
+    # the turned camera's photo is another JPEG of the same cell: the same answer within 1 mm;
+    # the upright one is the same photo, but the next request re-checks the last markers (the
+    # warm path, a hundredth of a pixel off), which can move a sub-pixel outline's drop point
+    # by a tenth of a millimetre; a mistake in the mapping would be tens of millimetres off
+    tol_mm = 0.3 if camera == "upright" else 1.0
     for storage_id in (4, 3, 2, 1):  # the notebook counts storage_id down from 4
         x, y = get_coordinates_from_server(
             servers["edge_host"], servers[camera], storage_id, failures
