@@ -5,12 +5,40 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
 
 from edge.config import EdgeConfig
 from edge.vision.pipeline import DeliveryResult, DestinationResult
 from edge.vision.rectify import corner_indices, local_mm_to_top_px, topview
 
 GREEN, ORANGE, RED, CYAN = (60, 200, 60), (0, 160, 255), (40, 40, 230), (230, 200, 0)
+OUTLINE = CYAN  # the segmented drop area, as the server saw the paper
+OUTLINE_STEP_MM = 4.0  # outline vertices this close, so its straight sides bend with the lens
+
+
+def outline_rings_mm(polygon_mm: BaseGeometry) -> list[np.ndarray]:
+    """Exterior and holes of every part of an area (local mm), densified to OUTLINE_STEP_MM."""
+    rings: list[np.ndarray] = []
+    if polygon_mm.is_empty:
+        return rings
+    dense = shapely.segmentize(polygon_mm, OUTLINE_STEP_MM)
+    for part in getattr(dense, "geoms", [dense]):
+        if not isinstance(part, Polygon):  # a clip can leave a line along the square's edge
+            continue
+        for ring in [part.exterior, *part.interiors]:
+            rings.append(np.asarray(ring.coords)[:, :2])
+    return rings
+
+
+def outline_px(cand: DestinationResult, cfg: EdgeConfig, scale: float) -> list[np.ndarray]:
+    """The segmented outline of a candidate (rings) in the drawn photo's pixels: local mm ->
+    top-view px -> the image through the view's homography and lens, times the photo's scale."""
+    return [
+        _local_to_image(ring, cand, cfg) * scale
+        for ring in outline_rings_mm(cand.segmentation.polygon_mm)
+    ]
 
 
 def _local_to_image(pts_mm: np.ndarray, cand: DestinationResult, cfg: EdgeConfig) -> np.ndarray:
@@ -23,12 +51,8 @@ def _draw_candidate(
 ) -> None:
     """Outline, circle and drop point of one destination on the scaled photo."""
     x0 = cfg.marker_spacing_mm * (cand.destination - 1)
-    poly = cand.segmentation.polygon_mm
-    for geom in getattr(poly, "geoms", [poly]):
-        rings = [geom.exterior, *geom.interiors]
-        for ring in rings:
-            pts = _local_to_image(np.asarray(ring.coords), cand, cfg) * scale
-            cv2.polylines(img, [np.round(pts).astype(np.int32)], True, CYAN, 2, cv2.LINE_AA)
+    for pts in outline_px(cand, cfg, scale):
+        cv2.polylines(img, [np.round(pts).astype(np.int32)], True, OUTLINE, 2, cv2.LINE_AA)
     t = np.linspace(0, 2 * np.pi, 72)
     centre = np.array([cand.drop.x_mm - x0, cand.drop.y_mm])
     circle = centre + cand.drop.radius_mm * np.stack([np.cos(t), np.sin(t)], 1)
@@ -100,13 +124,15 @@ def render(
         view = topview(image_full_bgr, result.chosen.view)
     else:  # only the small copy is kept: sample it through the scaled view
         view = topview(image_small_bgr, result.chosen.view.scaled(scale))
-    view = view.astype(np.uint8)
+    view = np.clip(view, 0, 255).astype(np.uint8)
     view = cv2.cvtColor(view, cv2.COLOR_GRAY2BGR)
-    for c in result.chosen.segmentation.contours_px:
-        cv2.polylines(view, [np.round(c).astype(np.int32)], True, CYAN, 2, cv2.LINE_AA)
-    s, m = cfg.topview_px_per_mm, cfg.topview_margin_mm
+    m = cfg.topview_margin_mm
+    s = view.shape[0] / (cfg.marker_spacing_mm + 2 * m)  # the drawn view's own scale
+    for ring in outline_rings_mm(result.chosen.segmentation.polygon_mm):
+        pts = (ring + m) * s - 0.5
+        cv2.polylines(view, [np.round(pts).astype(np.int32)], True, OUTLINE, 2, cv2.LINE_AA)
     x0 = cfg.marker_spacing_mm * (result.chosen.destination - 1)
-    centre = ((result.chosen.drop.x_mm - x0 + m) * s, (result.chosen.drop.y_mm + m) * s)
+    centre = ((result.chosen.drop.x_mm - x0 + m) * s - 0.5, (result.chosen.drop.y_mm + m) * s - 0.5)
     cv2.circle(
         view,
         (int(centre[0]), int(centre[1])),
