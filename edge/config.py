@@ -19,7 +19,7 @@ PATHS_SIDES = ("auto", "top", "bottom")
 class EdgeConfig:
     """Settings of the edge server (layout, camera, limits, pipeline numbers)."""
 
-    # layout of the cell (DESIGN.md section 4)
+    # layout of the cell (docs/frames.md)
     marker_spacing_mm: float = 280.0
     marker_columns: int = 5
     marker_radius_mm: float = 15.0
@@ -63,6 +63,7 @@ class EdgeConfig:
     drop_tolerance_mm: float = 0.5
     object_radius_mm: float = 20.0
     min_contrast: float = 0.35
+    min_confidence: float = 0.7  # a lower confidence is a 422 low_confidence (docs/confidence.md)
     # service
     request_log_size: int = 50
     # "": the log lives in memory, one per process; a path: a SQLite file that all the

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class EdgeError(Exception):
     """Base of all edge-server errors: `code` (stable string) and HTTP `status`."""
@@ -13,6 +15,7 @@ class EdgeError(Exception):
     def __init__(self, message: str) -> None:
         super().__init__(message)
         self.message = message
+        self.details: dict[str, Any] = {}  # extra fields of the JSON error body
 
 
 class ModelLoadError(EdgeError):
@@ -77,6 +80,33 @@ class AreaTooSmallError(EdgeError):
 
     code = "area_too_small"
     status = 422
+
+
+class LowConfidenceError(EdgeError):
+    """Every destination whose area fits the object has a confidence below min_confidence: the
+    answer would too likely be wrong. The body names the threshold, the best candidate's
+    confidence and the features that pulled it down."""
+
+    code = "low_confidence"
+    status = 422
+
+    def __init__(
+        self,
+        message: str,
+        threshold: float,
+        confidence: float,
+        destination: int,
+        reasons: list[dict[str, Any]],
+        candidates: list[dict[str, Any]],
+    ) -> None:
+        super().__init__(message)
+        self.details = {
+            "threshold": threshold,
+            "confidence": confidence,
+            "destination": destination,
+            "reasons": reasons,
+            "candidates": candidates,
+        }
 
 
 class CameraUnreachableError(EdgeError):

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agv.config import EDGE_TOKEN_ENV, AgvConfig, update_from_dict
+from agv.config import EDGE_MIN_CONFIDENCE_ENV, EDGE_TOKEN_ENV, AgvConfig, update_from_dict
 from edge.config import ENV_PREFIX, EdgeConfig
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
@@ -205,6 +205,10 @@ MEANINGS: dict[str, str] = {
     "edge.backoff_factor": "each further wait is this many times the previous one",
     "edge.sim_latency_s": "in the simulation the robot's clock advances by this much per "
     "delivery request instead of the request's wall-clock time (repeatable runs)",
+    "edge.min_confidence": "the robot places nothing on an answer whose confidence is below "
+    "this, whatever the server's own threshold (it asks once more, then aborts holding the "
+    f"object); defaults to `${EDGE_MIN_CONFIDENCE_ENV}` when set, as the server's does; 0: the "
+    "server's threshold only",
     "edge.api_token": f"the edge server's shared token, sent as `Authorization: Bearer`; "
     f"defaults to `${EDGE_TOKEN_ENV}` when set; empty: none sent",
     "jetank.i2c_bus": "I2C bus number of the motor driver (`/dev/i2c-N`)",
@@ -318,7 +322,11 @@ EDGE_MEANINGS: dict[str, str] = {
     "drop_tolerance_mm": "centres whose clearance is within this of the best radius are "
     "near-optimal; the drop point is their middle",
     "object_radius_mm": "radius of the object; a smaller inscribed radius is 422 area_too_small",
-    "min_contrast": "contrast below which the confidence falls to 0",
+    "min_contrast": "least contrast of a drop area against the floor around it (a darker "
+    "patch of floor is no drop area)",
+    "min_confidence": "an answer whose confidence (the estimated probability that its drop "
+    "point lies within 4 mm of the truth, [confidence.md](confidence.md)) is below this is a "
+    "422 `low_confidence`; 0: none refused",
     "request_log_size": "requests kept in the log (`/v1/requests`, the page); at least 1",
     "request_log_path": "empty: the log lives in memory, one per process; a path: a SQLite "
     "file that all processes of one server share (gunicorn makes a private one unless "
@@ -531,7 +539,7 @@ def load_edge_value(config: EdgeConfig, key: str, value: Any) -> EdgeConfig:
 
 def robot_defaults() -> AgvConfig:
     """The robot configuration's defaults, whatever the environment holds (no token shown)."""
-    with _without_env(EDGE_TOKEN_ENV):
+    with _without_env(EDGE_TOKEN_ENV), _without_env(EDGE_MIN_CONFIDENCE_ENV):
         return AgvConfig()
 
 

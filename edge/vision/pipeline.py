@@ -1,5 +1,5 @@
 """The delivery computation: markers, then per destination top view, segmentation and drop
-point, then the choice of destination (DESIGN.md sections 5 and 7). The photo may come decoded
+point, then the choice of destination (docs/http-api.md). The photo may come decoded
 at a reduced scale (image_scale reduced px per camera px); the answer's pixels are the camera's."""
 
 from __future__ import annotations
@@ -14,12 +14,13 @@ import numpy as np
 
 from edge.config import EdgeConfig
 from edge.errors import AreaTooSmallError, NoDropAreaError, UnknownDestinationError
-from edge.vision.confidence import confidence
+from edge.vision.confidence import confidence, low_confidence_error
+from edge.vision.confidence_features import ConfidenceFeatures, destination_features
 from edge.vision.droppoint import DropPoint, drop_point
 from edge.vision.markers import MarkerResult
 from edge.vision.model import MarkerUNet
 from edge.vision.orientation import orient_markers
-from edge.vision.rectify import TopView, corner_indices, topview, topview_for
+from edge.vision.rectify import TopView, topview, topview_for
 from edge.vision.reduced import markers_at_scale
 from edge.vision.segment import AreaSegmentation, segment_area
 from edge.vision.warm_markers import WarmMarkers, locate_markers
@@ -35,6 +36,7 @@ class DestinationResult:
     fits_object: bool
     segmentation: AreaSegmentation
     view: TopView
+    features: ConfidenceFeatures | None = None  # what the confidence was computed from
 
     def as_json(self) -> dict:
         """The candidate entry of the HTTP response."""
@@ -98,23 +100,18 @@ def analyse_destination(
     local = drop_point(seg.polygon_mm, cfg.drop_tolerance_mm)
     x0 = cfg.marker_spacing_mm * (k - 1)
     drop = DropPoint(local.x_mm + x0, local.y_mm, local.radius_mm, local.ridge_length_mm)
-    recovered = int(markers.recovered[list(corner_indices(k, cfg.marker_columns))].sum())
-    conf = confidence(
-        markers.residual_px,
-        recovered,
-        seg.contrast,
-        drop.radius_mm,
-        cfg.object_radius_mm,
-        cfg.min_contrast,
-    )
+    features = destination_features(markers, k, gray_top, seg.polygon_mm, seg.contrast, drop, cfg)
+    conf = confidence(features)
     _add(spent, {"drop_point_ms": time.perf_counter() - t2})
-    return DestinationResult(k, drop, conf, drop.radius_mm >= cfg.object_radius_mm, seg, view)
+    fits = drop.radius_mm >= cfg.object_radius_mm
+    return DestinationResult(k, drop, conf, fits, seg, view, features)
 
 
 def choose(
     candidates: list[DestinationResult], cfg: EdgeConfig, checked: Iterable[int] = ()
 ) -> DestinationResult:
-    """The lowest-numbered destination whose area fits the object; typed error otherwise."""
+    """The lowest-numbered destination whose area fits the object with a confidence of at
+    least min_confidence; typed error otherwise."""
     if not candidates:
         raise NoDropAreaError(f"no drop area found in the destinations checked {list(checked)}")
     fitting = [c for c in candidates if c.fits_object]
@@ -124,7 +121,10 @@ def choose(
             f"largest clearance {best.drop.radius_mm:.1f} mm (destination {best.destination}) "
             f"is below the object's radius {cfg.object_radius_mm:.1f} mm"
         )
-    return min(fitting, key=lambda c: c.destination)
+    confident = [c for c in fitting if c.confidence >= cfg.min_confidence]
+    if not confident:
+        raise low_confidence_error(fitting, cfg.min_confidence)
+    return min(confident, key=lambda c: c.destination)
 
 
 def analyse_destinations(

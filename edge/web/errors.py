@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from flask import Flask, Response, g, jsonify, request
 from werkzeug.exceptions import HTTPException
 
@@ -30,9 +32,13 @@ def request_id() -> str:
     return str(g.request_id)
 
 
-def error_response(status: int, code: str, message: str) -> Response:
-    """The JSON error body with a status."""
-    body = {"error": {"code": code, "message": message, "request_id": request_id()}}
+def error_response(
+    status: int, code: str, message: str, details: dict[str, Any] | None = None
+) -> Response:
+    """The JSON error body with a status (and the error's extra fields, if any)."""
+    body = {
+        "error": {"code": code, "message": message, "request_id": request_id(), **(details or {})}
+    }
     response = jsonify(body)
     response.status_code = status
     return response
@@ -43,7 +49,7 @@ def init_app(app: Flask) -> None:
 
     @app.errorhandler(EdgeError)
     def _edge(exc: EdgeError) -> Response:
-        response = error_response(exc.status, exc.code, exc.message)
+        response = error_response(exc.status, exc.code, exc.message, exc.details)
         response.headers.update(exc.headers)
         return response
 

@@ -18,7 +18,13 @@ _CANDIDATE_PROPERTIES: dict[str, Any] = {
     "drop_point_mm": {"$ref": "#/components/schemas/PointMm"},
     "radius_mm": {"type": "number", "minimum": 0},
     "ridge_length_mm": {"type": "number", "minimum": 0},
-    "confidence": {"type": "number", "minimum": 0, "maximum": 1},
+    "confidence": {
+        "type": "number",
+        "minimum": 0,
+        "maximum": 1,
+        "description": "estimated probability that the drop point lies within 4 mm of the "
+        "truth; the chosen destination's is at least min_confidence",
+    },
 }
 _CANDIDATE = {
     "type": "object",
@@ -90,6 +96,17 @@ by default), the drop point (x, y) of the cell frame is returned as xcoordinate 
 (marker_columns - 1) x marker_spacing_mm - x and ycoordinate = marker_spacing_mm - y (1120 - x
 and 280 - y by default), and the confidence is in percent. A storageId outside 1..N is 404
 unknown_destination."""
+_REASON = {
+    "type": "object",
+    "description": "a feature that pulled the confidence down (docs/confidence.md)",
+    "required": ["feature", "value", "typical", "effect"],
+    "properties": {
+        "feature": {"type": "string"},
+        "value": _NUM,
+        "typical": {**_NUM, "description": "the feature in a typical good answer"},
+        "effect": {**_NUM, "description": "change of the log-odds from the typical value's"},
+    },
+}
 _ERROR = {
     "type": "object",
     "required": ["error"],
@@ -101,6 +118,29 @@ _ERROR = {
                 "code": {"type": "string"},
                 "message": {"type": "string"},
                 "request_id": {"type": "string"},
+                "threshold": {
+                    **_NUM,
+                    "description": "low_confidence only: the server's min_confidence",
+                },
+                "confidence": {
+                    "type": "number",
+                    "minimum": 0,
+                    "maximum": 1,
+                    "description": "low_confidence only: the best fitting candidate's",
+                },
+                "destination": {"type": "integer", "minimum": 1},
+                "reasons": {"type": "array", "items": _REASON},
+                "candidates": {
+                    "type": "array",
+                    "items": {
+                        "type": "object",
+                        "required": ["destination", "confidence"],
+                        "properties": {
+                            "destination": {"type": "integer", "minimum": 1},
+                            "confidence": {"type": "number", "minimum": 0, "maximum": 1},
+                        },
+                    },
+                },
             },
         }
     },
@@ -209,7 +249,9 @@ method_not_allowed (with Allow); 413 image_too_large (an upload over max_image_b
 image whose header says more than max_image_pixels); 414 query_too_long (over max_query_bytes);
 422 image_undecodable (not a JPEG/PNG, truncated) / markers_not_found / orientation_unknown
 (the photo does not show which marker row the tape paths reach, and paths_side is auto) /
-no_drop_area / area_too_small; 502 camera_unreachable / camera_incomplete / camera_not_an_image /
+no_drop_area / area_too_small / low_confidence (every area that fits the object has a
+confidence below min_confidence: the body adds threshold, confidence, destination, reasons and
+candidates); 502 camera_unreachable / camera_incomplete / camera_not_an_image /
 camera_image_too_large; 504 camera_timeout (camera_total_timeout_s covers headers and body)."""
 
 

@@ -26,12 +26,23 @@ from agv.sim.config import SimConfig
 from arm.geometry import ArmConfig
 
 EDGE_TOKEN_ENV = "EDGE_API_TOKEN"  # the edge server's own variable: one setting for both ends
+EDGE_MIN_CONFIDENCE_ENV = "EDGE_MIN_CONFIDENCE"  # the server's threshold, the robot's floor
 
 
 def edge_client_config(environ: Mapping[str, str]) -> EdgeClientConfig:
-    """The edge client's defaults, with edge.api_token from $EDGE_API_TOKEN when set (a config
-    file's or --set edge.api_token still overrides it)."""
-    return EdgeClientConfig(api_token=environ.get(EDGE_TOKEN_ENV, ""))
+    """The edge client's defaults, with edge.api_token from $EDGE_API_TOKEN and
+    edge.min_confidence from $EDGE_MIN_CONFIDENCE when set (a config file's or --set still
+    overrides them)."""
+    floor = environ.get(EDGE_MIN_CONFIDENCE_ENV)
+    if floor is None:
+        return EdgeClientConfig(api_token=environ.get(EDGE_TOKEN_ENV, ""))
+    try:
+        min_confidence = float(floor)
+    except ValueError as error:
+        raise ConfigError(f"{EDGE_MIN_CONFIDENCE_ENV}={floor!r} is not a number") from error
+    return EdgeClientConfig(
+        api_token=environ.get(EDGE_TOKEN_ENV, ""), min_confidence=min_confidence
+    )
 
 
 class ConfigError(ValueError):

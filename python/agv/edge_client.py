@@ -1,8 +1,10 @@
-"""Client of the edge server's delivery API (DESIGN.md section 5): GET /v1/delivery."""
+"""Client of the edge server's delivery API (docs/http-api.md): GET /v1/delivery."""
 
 from __future__ import annotations
 
 import json
+import logging
+import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -10,6 +12,8 @@ from typing import Any
 
 import requests
 from urllib3.exceptions import HTTPError, ReadTimeoutError
+
+LOG = logging.getLogger("agv.edge_client")
 
 
 class EdgeError(RuntimeError):
@@ -19,6 +23,27 @@ class EdgeError(RuntimeError):
         super().__init__(message)
         self.status = status
         self.code = code
+
+
+LOW_CONFIDENCE = "low_confidence"
+
+
+class LowConfidenceError(EdgeError):
+    """The answer is too likely wrong to place anything on: the server's 422 low_confidence, or
+    a 200 whose confidence is below the robot's own edge.min_confidence (an older server)."""
+
+    def __init__(
+        self,
+        message: str,
+        status: int,
+        confidence: float | None,
+        threshold: float | None,
+        reasons: Iterable[str] = (),
+    ) -> None:
+        super().__init__(message, status=status, code=LOW_CONFIDENCE)
+        self.confidence = confidence
+        self.threshold = threshold
+        self.reasons = list(reasons)
 
 
 @dataclass(frozen=True)
@@ -45,6 +70,8 @@ class EdgeClientConfig:
     # in the simulation, the robot's clock advances by this much per request instead of by the
     # request's wall-clock time (repeatable runs); on hardware the real time passes
     sim_latency_s: float = 0.3
+    # nothing is placed on an answer whose confidence is below this, whatever the server says
+    min_confidence: float = 0.7
     # the edge server's shared token (its EDGE_API_TOKEN), sent as "Authorization: Bearer";
     # empty: none sent. Kept out of repr so that a logged config does not show it
     api_token: str = field(default="", repr=False)
@@ -56,6 +83,7 @@ def auth_headers(api_token: str) -> dict[str, str]:
 
 
 RETRY_STATUSES = frozenset({502, 503, 504})
+LOW_CONFIDENCE_ASKS = 2  # a low-confidence answer is asked once more: a fresh photo may be better
 MAX_ANSWER_BYTES = 1 << 20  # a delivery is a few kB of JSON; more is not one
 MAX_HEALTH_BYTES = 1 << 12  # /healthz says ok in a few bytes
 
@@ -65,7 +93,9 @@ class EdgeClient:
 
     Retried: connection failures, timeouts and 502/503/504 (camera or server momentarily
     unavailable). Not retried: 4xx answers (422: the image was understood but holds no usable
-    drop area; asking again at once would give the same answer).
+    drop area; asking again at once would give the same answer). A low-confidence answer (the
+    server's 422 low_confidence, or a 200 below config.min_confidence) is asked once more, for
+    a fresh photo; a second one is a LowConfidenceError, and nothing may be placed.
     """
 
     def __init__(
@@ -82,13 +112,46 @@ class EdgeClient:
         self._sleep_s = sleep_s
 
     def delivery(self, exclude: Iterable[int] = (), destination: int | None = None) -> Delivery:
-        """The delivery information for the next job; raises EdgeError after the retries."""
+        """The delivery information for the next job; raises EdgeError after the retries, and
+        LowConfidenceError after LOW_CONFIDENCE_ASKS answers that are not confident enough."""
         params: dict[str, str] = {}
         excluded = sorted(set(exclude))
         if excluded:
             params["exclude"] = ",".join(str(k) for k in excluded)
         if destination is not None:
             params["destination"] = str(destination)
+        for ask in range(1, LOW_CONFIDENCE_ASKS + 1):
+            try:
+                return self._confident(self._with_retries(params))
+            except LowConfidenceError as error:
+                if ask == LOW_CONFIDENCE_ASKS:
+                    raise LowConfidenceError(
+                        f"not confident enough to place the object, asked {ask} times: {error}",
+                        status=error.status or 422,
+                        confidence=error.confidence,
+                        threshold=error.threshold,
+                        reasons=error.reasons,
+                    ) from error
+                LOG.warning("edge answer not confident enough (%s): asking once more", error)
+                self._sleep_s(self._config.backoff_initial_s)
+        raise AssertionError("unreachable: the last ask returns or raises")
+
+    def _confident(self, delivery: Delivery) -> Delivery:
+        """The delivery, unless its confidence is below the robot's own floor."""
+        floor = self._config.min_confidence
+        if delivery.confidence < floor:
+            raise LowConfidenceError(
+                f"edge server {self._base_url} answered destination {delivery.destination} "
+                f"with confidence {delivery.confidence:.2f}, below threshold {floor:.2f} "
+                f"(the robot's edge.min_confidence; {LOW_CONFIDENCE})",
+                status=200,
+                confidence=delivery.confidence,
+                threshold=floor,
+            )
+        return delivery
+
+    def _with_retries(self, params: dict[str, str]) -> Delivery:
+        """One answer, retried on the transient failures with backoff."""
         delay_s = self._config.backoff_initial_s
         last_error = EdgeError("no attempt made")
         for attempt in range(1, self._config.attempts + 1):
@@ -187,18 +250,50 @@ def _timeout_error(url: str, answer: requests.Response) -> EdgeError:
 
 
 def _error_from_answer(url: str, status: int, body: bytes) -> EdgeError:
-    """An EdgeError carrying the server's own error code and message when it sent JSON."""
+    """An EdgeError carrying the server's own error code and message when it sent JSON (a
+    LowConfidenceError, with the confidence and the threshold, for a low_confidence)."""
     code, message = "http_error", body[:200].decode("utf-8", errors="replace")
     try:
         error = json.loads(body)["error"]
         code, message = str(error["code"]), str(error["message"])
     except (ValueError, KeyError, TypeError):
         pass  # not our JSON error body (a proxy's page, say): keep its first 200 characters
+    if code == LOW_CONFIDENCE:
+        return _low_confidence(url, status, error, message)
     return EdgeError(
         f"edge server {url} answered {status} {code}: {message}",
         status=status,
         code=code,
     )
+
+
+def _low_confidence(url: str, status: int, error: Any, message: str) -> LowConfidenceError:
+    """The server's 422 low_confidence, with its confidence, threshold and reasons."""
+    confidence, threshold = _number(error.get("confidence")), _number(error.get("threshold"))
+    reasons = [
+        f"{r.get('feature')} {r.get('value')} (typically {r.get('typical')})"
+        for r in error.get("reasons") or []
+        if isinstance(r, dict)
+    ]
+    said = f"confidence {confidence:.2f}" if confidence is not None else "confidence unknown"
+    below = f"below threshold {threshold:.2f}" if threshold is not None else "below threshold"
+    return LowConfidenceError(
+        f"edge server {url} answered {status} {LOW_CONFIDENCE}: {said} {below}"
+        + (f" ({'; '.join(reasons)})" if reasons else f": {message}"),
+        status=status,
+        confidence=confidence,
+        threshold=threshold,
+        reasons=reasons,
+    )
+
+
+def _number(value: Any) -> float | None:
+    """A finite float, or None for anything else."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number if math.isfinite(number) else None
 
 
 def _parse_delivery(url: str, data: bytes) -> Delivery:

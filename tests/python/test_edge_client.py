@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import socket
 import threading
 import time
@@ -12,7 +13,13 @@ import pytest
 from flask import Flask, Response, jsonify, redirect, request
 from werkzeug.serving import make_server
 
-from agv.edge_client import MAX_ANSWER_BYTES, EdgeClient, EdgeClientConfig, EdgeError
+from agv.edge_client import (
+    MAX_ANSWER_BYTES,
+    EdgeClient,
+    EdgeClientConfig,
+    EdgeError,
+    LowConfidenceError,
+)
 
 FAST = EdgeClientConfig(
     connect_timeout_s=0.5, read_timeout_s=0.3, attempts=3, backoff_initial_s=0.01
@@ -22,6 +29,19 @@ CALLS: dict[str, list[dict[str, str]]] = {}
 
 def error_body(code: str) -> dict[str, Any]:
     return {"error": {"code": code, "message": code.replace("_", " "), "request_id": "r"}}
+
+
+def low_confidence_body() -> dict[str, Any]:
+    """The edge server's 422 low_confidence body (edge/errors.py LowConfidenceError)."""
+    body = error_body("low_confidence")
+    body["error"].update(
+        threshold=0.5,
+        confidence=0.31,
+        destination=2,
+        reasons=[{"feature": "fit_residual_mm", "value": 2.4, "typical": 0.05, "effect": -3.1}],
+        candidates=[{"destination": 2, "confidence": 0.31}],
+    )
+    return body
 
 
 def stand_in_edge_app() -> Flask:
@@ -50,6 +70,13 @@ def stand_in_edge_app() -> Flask:
             return redirect(request.path)
         if mode == "flaky" and len(calls) <= 2:
             return jsonify(error_body("camera_unreachable")), 502
+        if mode in ("unsure", "unsure_job") or (mode == "unsure_once" and len(calls) == 1):
+            return jsonify(low_confidence_body()), 422
+        if mode == "old_server_unsure":  # a 200 below the robot's floor: an older server
+            return jsonify(
+                {"destination": 1, "drop_point_mm": {"x": 100.0, "y": 150.0}, "radius_mm": 60.0,
+                 "confidence": 0.2, "request_id": "old"}
+            )  # fmt: skip
         return jsonify(
             {"destination": 3, "drop_point_mm": {"x": 700.5, "y": 120.25}, "radius_mm": 41.0,
              "confidence": 0.9, "request_id": "abc"}
@@ -130,6 +157,57 @@ def test_other_request_failures_are_edge_errors_not_crashes(base_url: str) -> No
     """Before: only Timeout and ConnectionError were caught; TooManyRedirects escaped run_job."""
     with pytest.raises(EdgeError, match="after 3 attempts.*TooManyRedirects"):
         EdgeClient(f"{base_url}/loop", FAST, sleep_s=lambda _s: None).delivery()
+
+
+def test_low_confidence_is_asked_once_more_then_refused_with_the_numbers(base_url: str) -> None:
+    waits: list[float] = []
+    with pytest.raises(LowConfidenceError) as error:
+        EdgeClient(f"{base_url}/unsure", FAST, sleep_s=waits.append).delivery(exclude=[1])
+    assert len(CALLS["unsure"]) == 2  # once more, for a fresh photo; then no more
+    assert CALLS["unsure"] == [{"exclude": "1"}, {"exclude": "1"}]
+    assert waits == [0.01]
+    got = error.value
+    assert (got.status, got.code, got.confidence, got.threshold) == (
+        422,
+        "low_confidence",
+        0.31,
+        0.5,
+    )
+    message = str(got)
+    assert "asked 2 times" in message and "low_confidence" in message
+    assert "confidence 0.31 below threshold 0.50" in message
+    assert "fit_residual_mm 2.4 (typically 0.05)" in message
+
+
+def test_low_confidence_once_then_a_confident_answer_is_taken(base_url: str) -> None:
+    got = EdgeClient(f"{base_url}/unsure_once", FAST, sleep_s=lambda _s: None).delivery()
+    assert (got.destination, got.confidence) == (3, 0.9)
+    assert len(CALLS["unsure_once"]) == 2
+
+
+def test_a_200_below_the_robots_floor_is_treated_as_low_confidence(base_url: str) -> None:
+    client = EdgeClient(f"{base_url}/old_server_unsure", FAST, sleep_s=lambda _s: None)
+    with pytest.raises(LowConfidenceError, match="confidence 0.20, below threshold 0.70") as error:
+        client.delivery()
+    assert (error.value.status, error.value.confidence, error.value.threshold) == (200, 0.2, 0.7)
+    assert "edge.min_confidence" in str(error.value) and "asked 2 times" in str(error.value)
+    assert len(CALLS["old_server_unsure"]) == 2
+    # a robot whose floor is lower takes the same answer
+    lenient = EdgeClientConfig(min_confidence=0.1)
+    got = EdgeClient(f"{base_url}/old_server_unsure", lenient).delivery()
+    assert (got.destination, got.confidence) == (1, 0.2)
+
+
+def test_the_robots_floor_defaults_to_the_servers_threshold() -> None:
+    from agv.config import edge_client_config
+    from edge.config import EdgeConfig, load_config
+
+    assert EdgeClientConfig().min_confidence == EdgeConfig().min_confidence == 0.7
+    both = {"EDGE_MIN_CONFIDENCE": "0.55"}
+    assert edge_client_config(both).min_confidence == load_config(environ=both).min_confidence
+    assert edge_client_config(both).min_confidence == 0.55
+    with pytest.raises(ValueError, match="EDGE_MIN_CONFIDENCE='high' is not a number"):
+        edge_client_config({"EDGE_MIN_CONFIDENCE": "high"})
 
 
 DELIVERY_JSON = (
@@ -251,3 +329,41 @@ def test_real_edge_server_gone_down_aborts_after_the_retries(real_system: Any) -
     with pytest.raises(EdgeError, match="after 3 attempts.*unreachable"):
         EdgeClient(real_system.edge_url, FAST, sleep_s=waits.append).delivery()
     assert waits == pytest.approx([0.01, 0.02])
+
+
+# --- a whole run (python -m agv) whose edge server is never confident enough -----------------
+
+
+def test_a_job_on_low_confidence_asks_twice_then_aborts_holding_the_object(
+    base_url: str, tmp_path: Any, capsys: pytest.CaptureFixture[str], monkeypatch: Any
+) -> None:
+    from agv.__main__ import main
+    from agv.wiring import system
+
+    started: list[system.CellSystem] = []
+    real_start = system.start_system
+
+    def start_and_keep(*args: Any, **kwargs: Any) -> system.CellSystem:
+        cell = real_start(*args, **kwargs)
+        started.append(cell)
+        return cell
+
+    monkeypatch.setattr(system, "start_system", start_and_keep)
+    code = main(["--jobs", "1", "--edge", f"{base_url}/unsure_job", "--out", str(tmp_path)])
+    capsys.readouterr()
+    assert code == 1
+    assert len(CALLS["unsure_job"]) == 2  # asked once more, then stopped
+    report = json.loads((tmp_path / "report.json").read_text())
+    (job,) = report["jobs"]
+    assert job["delivered"] is False and job["placed_mm"] is None
+    reason = job["reason"]
+    assert "low_confidence" in reason and "asked 2 times" in reason
+    assert "confidence 0.31 below threshold 0.50" in reason
+    assert report["state_changes"][-1]["to"] == "aborted"
+    # ground truth: nothing placed, the object still in the gripper, the robot at the source
+    (cell,) = started
+    world = cell.world
+    assert world is not None and world.objects == []
+    x_mm, y_mm, _heading = world.cell_map.source_pose()
+    assert (world.pose.x_mm, world.pose.y_mm) == pytest.approx((x_mm, y_mm), abs=1.0)
+    assert world.wheel_commands == (0.0, 0.0)
