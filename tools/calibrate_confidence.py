@@ -314,6 +314,15 @@ def write_doc(text: str, path: Path = DOC_PATH) -> None:
     path.write_text(doc[:start] + "\n" + text + "\n" + doc[end:], encoding="utf-8")
 
 
+def one_per_line(data: dict[str, list[Any]]) -> str:
+    """JSON of a mapping of lists, one list item per line (small, and readable in a diff)."""
+    parts = []
+    for key, items in data.items():
+        lines = ",\n".join(f"  {json.dumps(item)}" for item in items)
+        parts.append(f" {json.dumps(key)}: [\n{lines}\n ]")
+    return "{\n" + ",\n".join(parts) + "\n}\n"
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -368,13 +377,13 @@ def main(argv: list[str] | None = None) -> int:
             {
                 "condition": r["condition"],
                 "seed": r["seed"],
-                "features": r["features"],
+                "features": {k: round(v, 4) for k, v in r["features"].items()},
                 "within": r["within"],
             }
             for r in held
-        ],  # fmt: skip
+        ],
     }
-    CALIBRATION_PATH.write_text(json.dumps(calibration, indent=1) + "\n")
+    CALIBRATION_PATH.write_text(one_per_line(calibration))
     draw(
         table,
         pooled,
