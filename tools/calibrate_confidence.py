@@ -234,13 +234,13 @@ def draw(
     ax.plot(xs, ys, "o-", color="tab:blue", label="held-out answers (count beside)")
     for b in got:
         ax.annotate(str(b["count"]), (b["predicted"], b["observed"]), textcoords="offset points",
-                    xytext=(4, -12), fontsize=8)  # fmt: skip
+                    xytext=(5, 4), fontsize=8)  # fmt: skip
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.05)
     ax.set_xlabel("predicted confidence (mean per bin)")
     ax.set_ylabel(f"observed share within {WITHIN_MM:g} mm of the truth")
     ax.set_title(title, fontsize=10)
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
