@@ -334,6 +334,7 @@ def test_real_edge_server_gone_down_aborts_after_the_retries(real_system: Any) -
 # --- a whole run (python -m agv) whose edge server is never confident enough -----------------
 
 
+@pytest.mark.slow
 def test_a_job_on_low_confidence_asks_twice_then_aborts_holding_the_object(
     base_url: str, tmp_path: Any, capsys: pytest.CaptureFixture[str], monkeypatch: Any
 ) -> None:
@@ -359,8 +360,10 @@ def test_a_job_on_low_confidence_asks_twice_then_aborts_holding_the_object(
     reason = job["reason"]
     assert "low_confidence" in reason and "asked 2 times" in reason
     assert "confidence 0.31 below threshold 0.50" in reason
-    assert report["state_changes"][-1]["to"] == "aborted"
-    # ground truth: nothing placed, the object still in the gripper, the robot at the source
+    states = [change["to"] for change in report["state_changes"]]
+    assert states == ["pick", "request_delivery", "aborted"]  # picked, asked, never placed
+    # ground truth: nothing placed (an opened gripper would have dropped the object into the
+    # world), so the object is still in the gripper; the robot stands at the source
     (cell,) = started
     world = cell.world
     assert world is not None and world.objects == []
