@@ -17,17 +17,18 @@ def neighbour_pairs(
         (log_grey[:, :-1], log_grey[:, 1:], valid[:, :-1], valid[:, 1:]),
         (log_grey[:-1, :], log_grey[1:, :], valid[:-1, :], valid[1:, :]),
     ):
-        low, high = np.minimum(a, b), np.maximum(a, b)
-        keep = va & vb & (high - low > min_span)
-        lows.append(low[keep])
-        highs.append(high[keep])
+        keep = va & vb
+        keep &= np.abs(a - b) > min_span
+        a_kept, b_kept = a[keep], b[keep]
+        lows.append(np.minimum(a_kept, b_kept))
+        highs.append(np.maximum(a_kept, b_kept))
     return np.concatenate(lows).astype(np.float64), np.concatenate(highs).astype(np.float64)
 
 
 def _ranges(start: np.ndarray, stop: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
     """Sum over items of weight x [start <= j < stop] at each level index j (0..n-1)."""
-    d = np.bincount(start.clip(0, n), weights=weights, minlength=n + 1)
-    d -= np.bincount(stop.clip(0, n), weights=weights, minlength=n + 1)
+    d = np.bincount(np.minimum(start, n), weights=weights, minlength=n + 1)
+    d -= np.bincount(np.minimum(stop, n), weights=weights, minlength=n + 1)
     return np.cumsum(d)[:n]
 
 
@@ -42,8 +43,8 @@ def boundary_contrast(
     n, step = len(levels), float(levels[1] - levels[0])
     low, high = neighbour_pairs(log_grey, valid, step)
 
-    def first_above(v: np.ndarray) -> np.ndarray:
-        return np.floor((v - levels[0]) / step).astype(np.int64) + 1
+    def first_above(v: np.ndarray) -> np.ndarray:  # index of the first level above v, >= 0
+        return np.maximum(np.floor((v - levels[0]) / step).astype(np.int64) + 1, 0)
 
     a, b, c = first_above(low), first_above((low + high) / 2), first_above(high)
     ones = np.ones_like(low)

@@ -28,12 +28,12 @@ def _subpixel(points: np.ndarray, mask: np.ndarray, level: np.ndarray) -> np.nda
     for axis, step in ((0, 1), (0, -1), (1, 1), (1, -1)):
         qx, qy = (x + step, y) if axis == 0 else (x, y + step)
         inside = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
-        qx, qy = qx.clip(0, w - 1), qy.clip(0, h - 1)
+        qx, qy = np.minimum(np.maximum(qx, 0), w - 1), np.minimum(np.maximum(qy, 0), h - 1)
         outer = ~inside | (mask[qy, qx] == 0)
         beyond = level[qy, qx]
         crossing = inside & (beyond >= 0) & (inner < 0)
         t = np.where(crossing, inner / np.where(crossing, inner - beyond, -1.0), 0.5)
-        shift[:, axis] += np.where(outer, step * t.clip(0.0, 1.0), 0.0)
+        shift[:, axis] += np.where(outer, step * np.minimum(np.maximum(t, 0.0), 1.0), 0.0)
         count[:, axis] += outer
     return points + shift / np.maximum(count, 1.0)
 

@@ -141,7 +141,9 @@ def _best_level(log_grid: np.ndarray, on: np.ndarray) -> tuple[float, float, flo
     best = int(np.argmax(contrast))
     if contrast[best] < MIN_EDGE_CONTRAST:
         return None
-    bottom, top = (float(v) for v in np.percentile(values, [1, 99]))
+    lo, hi = int(0.01 * (values.size - 1)), int(0.99 * (values.size - 1))
+    ranked = np.partition(values, [lo, hi])
+    bottom, top = float(ranked[lo]), float(ranked[hi])
     return float(levels[best]), float(contrast[best]), bottom, top
 
 

@@ -88,7 +88,7 @@ def test_masked_smooth_fills_a_large_hole_with_the_light_around_it() -> None:
     assert np.abs(floor[inside] - light[inside]).max() < 0.12 * light[inside].min()
     assert np.abs(paper - 25.0).max() < 1e-3  # the other mask: its own level, everywhere
     assert masked_smooth(light, [np.zeros_like(known)], (3.0,)) == [None]
-    with pytest.raises(ValueError, match="needs scales and masks"):
+    with pytest.raises(ValueError, match="needs scales and 1-2 masks"):
         masked_smooth(light, [known], ())
 
 
