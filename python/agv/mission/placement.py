@@ -1,7 +1,7 @@
 """Placing the object: reach check and creep distance, IK targets, ruckig joint trajectories.
 
-The drop point arrives in the robot frame (converted with the robot's pose at the terminal); arm.kinematics (C++ IK) gives the joints, arm.trajectory (ruckig) the
-motion between them.
+The drop point arrives in the robot frame (converted with the robot's pose at the terminal);
+arm.kinematics (C++ IK) gives the joints, arm.trajectory (ruckig) the motion between them.
 """
 
 from __future__ import annotations
