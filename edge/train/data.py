@@ -1,5 +1,7 @@
 """Training samples for the marker U-Net: the paper's random crops of the master sample, plus
-procedurally drawn cross-hair markers on a wood-like floor (to cover the scales the server sees)."""
+procedurally drawn cross-hair markers on a wood-like or grey floor, some partly covered (a
+finger), all under wide photometric augmentation (edge.train.photometric). The label of a
+covered marker is its whole disc, so the heat map stays centred on it."""
 
 from __future__ import annotations
 
@@ -9,7 +11,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from edge.train.photometric import photometric
+
 DATA_DIR = Path(__file__).parents[1] / "data"
+MASTER_MARKER_RADIUS_PX = 35.7  # the label's disc in master.png
+RADIUS_RANGE_PX = (2.8, 16.0)  # marker radius in a sample: the scales the server runs the model at
 
 
 @dataclass(frozen=True)
@@ -40,25 +46,53 @@ def _rect_affine(center: np.ndarray, side_px: float, aspect: float, angle_rad: f
 
 
 def master_crop(image: np.ndarray, mask: np.ndarray, rng: np.random.Generator, size: int = 256):
-    """A random rectangle of random size and orientation from the master pair, resized to size."""
+    """A random rectangle of random size and orientation from the master pair, resized to size
+    (the marker at a radius in RADIUS_RANGE_PX), sometimes partly covered."""
     h, w = mask.shape
-    side = float(np.exp(rng.uniform(np.log(160), np.log(2600))))
+    side = MASTER_MARKER_RADIUS_PX * size / _radius(rng)
     if rng.random() < 0.7:  # usually keep the marker in view, otherwise a plain negative
         ys, xs = np.nonzero(mask)
-        center = np.array([xs.mean(), ys.mean()]) + rng.uniform(-0.4, 0.4, 2) * side
+        center = np.array([xs.mean(), ys.mean()]) + rng.uniform(-0.4, 0.4, 2) * min(side, w)
     else:
         center = rng.uniform([0, 0], [w, h])
-    m = _rect_affine(center, side, float(rng.uniform(0.75, 1.33)), rng.uniform(0, 2 * np.pi), size)
+    m = _rect_affine(center, side, float(rng.uniform(0.8, 1.25)), rng.uniform(0, 2 * np.pi), size)
     flags = cv2.WARP_INVERSE_MAP | cv2.INTER_AREA
     img = cv2.warpAffine(image, m, (size, size), flags=flags, borderMode=cv2.BORDER_REFLECT_101)
     lab = cv2.warpAffine(
         mask * 255,
         m,
         (size, size),
-        flags=flags | cv2.INTER_LINEAR,
+        flags=cv2.WARP_INVERSE_MAP | cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REFLECT_101,
     )
-    return Sample(_photometric(img, rng), (lab > 127).astype(np.uint8))
+    lab = (lab > 127).astype(np.uint8)
+    if rng.random() < 0.3:
+        f = img.astype(np.float32) / 255
+        n, _, stats, cents = cv2.connectedComponentsWithStats(lab)
+        discs = [(*cents[i], float(np.sqrt(stats[i][4] / np.pi))) for i in range(1, n)]
+        _cover(f, discs, rng)
+        img = (np.clip(f, 0, 1) * 255).astype(np.uint8)
+    return Sample(photometric(img, rng), lab)
+
+
+def _radius(rng: np.random.Generator) -> float:
+    """A marker radius (px), log-uniform over RADIUS_RANGE_PX."""
+    return float(np.exp(rng.uniform(*np.log(RADIUS_RANGE_PX))))
+
+
+def _cover(img: np.ndarray, discs: list[tuple[float, float, float]], rng) -> None:
+    """Cover 20-60 % of some markers (centre x, y, radius) with a finger-like bar, in place."""
+    for cx, cy, r in discs:
+        if rng.random() > 0.3:
+            continue
+        angle = rng.uniform(0, 2 * np.pi)
+        d = np.array([np.cos(angle), np.sin(angle)])
+        thick = max(2, int(rng.uniform(1.5, 2.6) * r))
+        cap = np.array([cx, cy]) - d * (rng.uniform(0.1, 0.6) * r + thick / 2)
+        far = cap - d * 8 * r
+        colour = tuple(float(v) for v in rng.uniform(0.3, 0.95, 3))
+        cv2.line(img, (int(far[0]), int(far[1])), (int(cap[0]), int(cap[1])), colour, thick)
+        cv2.circle(img, (int(cap[0]), int(cap[1])), thick // 2, colour, -1)
 
 
 def _wood(size: int, rng: np.random.Generator) -> np.ndarray:
@@ -74,17 +108,21 @@ def _wood(size: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def _draw_marker(img: np.ndarray, mask: np.ndarray, center, radius: float, rng) -> None:
-    """A cross-hair disc (black/white quadrants) seen slightly obliquely, and its mask."""
+    """A cross-hair disc (black/white quadrants, with or without a black rim) seen slightly
+    obliquely, and its mask."""
     size = img.shape[0]
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
-    squash, tilt, phase = rng.uniform(0.8, 1.0), rng.uniform(0, np.pi), rng.uniform(0, np.pi)
+    squash, tilt, phase = rng.uniform(0.75, 1.0), rng.uniform(0, np.pi), rng.uniform(0, np.pi)
     dx, dy = xx - center[0], yy - center[1]
     a = dx * np.cos(tilt) + dy * np.sin(tilt)
     b = (-dx * np.sin(tilt) + dy * np.cos(tilt)) / squash
-    inside = a * a + b * b <= radius * radius
+    r2 = a * a + b * b
+    inside = r2 <= radius * radius
     quadrant = (np.sin(np.arctan2(b, a) * 2 + phase) > 0) ^ (rng.random() < 0.5)
-    white, black = rng.uniform(0.75, 1.0), rng.uniform(0.0, 0.15)
+    white, black = rng.uniform(0.7, 1.0), rng.uniform(0.0, 0.15)
     tone = np.where(quadrant, white, black).astype(np.float32)
+    if rng.random() < 0.6:
+        tone[r2 > (radius * rng.uniform(0.82, 0.92)) ** 2] = black
     img[inside] = tone[inside][:, None] * np.array([1.0, rng.uniform(0.9, 1), rng.uniform(0.85, 1)])
     mask[inside] = 1
 
@@ -115,31 +153,22 @@ def _draw_distractors(img: np.ndarray, rng: np.random.Generator) -> None:
 
 
 def procedural_sample(rng: np.random.Generator, size: int = 256) -> Sample:
-    """Wood floor, tape, dark shapes and 0-4 markers of 5-40 px radius, with a camera look."""
+    """Wood or grey floor, tape, dark shapes and 0-5 markers (RADIUS_RANGE_PX), some partly
+    covered, with a camera look."""
     img = _wood(size, rng)
+    if rng.random() < 0.3:
+        img = np.repeat(img.mean(axis=2, keepdims=True), 3, axis=2) * rng.uniform(0.6, 1.2)
     _draw_distractors(img, rng)
     mask = np.zeros((size, size), np.uint8)
-    for _ in range(rng.integers(0, 5)):
-        radius = float(np.exp(rng.uniform(np.log(4.5), np.log(40))))
-        _draw_marker(img, mask, rng.uniform(-radius, size + radius, 2), radius, rng)
-    sigma = rng.uniform(0.3, 1.5)
-    img = cv2.GaussianBlur(img, (0, 0), sigma)
-    return Sample(_photometric((img * 255).astype(np.uint8), rng), mask)
-
-
-def _photometric(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Uneven light, gain, colour cast, noise and JPEG artefacts on an RGB uint8 image."""
-    size = img.shape[0]
-    f = img.astype(np.float32) / 255
-    g = np.linspace(-1, 1, size, dtype=np.float32)
-    gx, gy = rng.uniform(-0.35, 0.35, 2)
-    light = 1 + gx * g[None, :] + gy * g[:, None]
-    f = f * light[..., None] * rng.uniform(0.6, 1.3) * rng.uniform(0.9, 1.1, 3)
-    f = f + rng.normal(0, rng.uniform(0.0, 0.04), f.shape)
-    out = (np.clip(f, 0, 1) * 255).astype(np.uint8)
-    ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(60, 96))])
-    decoded = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if ok else None
-    return out if decoded is None else np.asarray(decoded)
+    discs = []
+    for _ in range(rng.integers(0, 6)):
+        radius = _radius(rng)
+        centre = rng.uniform(-radius, size + radius, 2)
+        _draw_marker(img, mask, centre, radius, rng)
+        discs.append((float(centre[0]), float(centre[1]), radius))
+    _cover(img, discs, rng)
+    img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 1.2))
+    return Sample(photometric((np.clip(img, 0, 1) * 255).astype(np.uint8), rng), mask)
 
 
 def folder_samples(folder: Path, size: int = 256) -> list[Sample]:

@@ -1,6 +1,7 @@
 """Training of the marker U-Net (`python -m edge.train`) from the master sample (the paper's
 recipe: random rectangles of random size and orientation, 256 x 256, 1024 train / 128 test) plus
-drawn markers; writes the shipped weights file and a metrics JSON."""
+drawn markers, under wide photometric augmentation, on the normalised grey input the server
+feeds the model; writes the shipped weights file and a metrics JSON."""
 
 from __future__ import annotations
 
@@ -18,13 +19,15 @@ from tqdm import tqdm
 
 from edge.train.data import Sample, build_dataset, folder_samples
 from edge.vision.model import WEIGHTS_PATH, MarkerUNet, save_model
+from edge.vision.normalise import normalise_gray
 
 
 def _to_tensors(samples: list[Sample]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Stack samples into float tensors (N, 3, S, S) in [0, 1] and (N, 1, S, S) masks."""
-    x = np.stack([s.image_rgb for s in samples]).astype(np.float32) / 255
+    """Stack samples into the model's input (N, 1, S, S): grey, normalised as the server does
+    (edge.vision.normalise), and (N, 1, S, S) masks."""
+    x = np.stack([normalise_gray(cv2.cvtColor(s.image_rgb, cv2.COLOR_RGB2GRAY)) for s in samples])
     y = np.stack([s.mask for s in samples]).astype(np.float32)
-    return torch.from_numpy(x).permute(0, 3, 1, 2).contiguous(), torch.from_numpy(y)[:, None]
+    return torch.from_numpy(x)[:, None].contiguous(), torch.from_numpy(y)[:, None]
 
 
 def _loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -151,9 +154,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--test", type=int, default=128, help="test samples (master and drawn each)")
     p.add_argument("--procedural", type=int, default=1024, help="drawn marker samples to add")
     p.add_argument("--extra", action="append", default=[], help="folder of NAME.png/NAME_mask.png")
-    p.add_argument("--epochs", type=int, default=12)
+    p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--batch", type=int, default=16)
-    p.add_argument("--crop", type=int, default=128, help="training window (px) cut from 256")
+    p.add_argument("--crop", type=int, default=96, help="training window (px) cut from 256")
     p.add_argument("--lr", type=float, default=3e-3)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2)

@@ -1,4 +1,5 @@
-"""Marker heatmap of a whole image: the U-Net run at a reduced scale over overlapping tiles."""
+"""Marker heatmap: the U-Net run on the normalised grey image at a reduced scale, over
+overlapping tiles for a whole image or in small windows around expected markers."""
 
 from __future__ import annotations
 
@@ -7,15 +8,6 @@ import numpy as np
 import torch
 
 from edge.vision.model import MarkerUNet
-
-
-def reduce_image(image_bgr: np.ndarray, width_px: int) -> tuple[np.ndarray, float]:
-    """The image as RGB at about width_px wide, and the scale (reduced px per full px)."""
-    h, w = image_bgr.shape[:2]
-    scale = min(1.0, width_px / w)
-    size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    small = cv2.resize(image_bgr, size, interpolation=cv2.INTER_AREA) if scale < 1 else image_bgr
-    return cv2.cvtColor(small, cv2.COLOR_BGR2RGB), size[0] / w
 
 
 def _tiles(length: int, tile_px: int, overlap_px: int, stride: int) -> tuple[int, list[int]]:
@@ -27,22 +19,25 @@ def _tiles(length: int, tile_px: int, overlap_px: int, stride: int) -> tuple[int
     return size, starts
 
 
+def _run(model: MarkerUNet, batch: np.ndarray) -> np.ndarray:
+    """Marker probability (N, H, W) for a batch (N, H, W) of normalised grey images."""
+    x_in = torch.from_numpy(np.ascontiguousarray(batch, np.float32))[:, None]
+    x_in = x_in.contiguous(memory_format=torch.channels_last)  # the CPU convolutions' fast layout
+    with torch.inference_mode():
+        return torch.sigmoid(model(x_in))[:, 0].numpy()
+
+
 def marker_heatmap(
-    model: MarkerUNet, image_rgb: np.ndarray, tile_px: int = 400, overlap_px: int = 32
+    model: MarkerUNet, normalised: np.ndarray, tile_px: int = 400, overlap_px: int = 32
 ) -> np.ndarray:
-    """Marker probability (H, W) float32 in [0, 1] for an RGB uint8 image, tile by tile."""
+    """Marker probability (H, W) float32 in [0, 1] for a normalised grey image, tile by tile."""
     stride = model.stride
-    h, w = image_rgb.shape[:2]
+    h, w = normalised.shape
     ph, pw = -(-h // stride) * stride, -(-w // stride) * stride
-    padded = cv2.copyMakeBorder(image_rgb, 0, ph - h, 0, pw - w, cv2.BORDER_REFLECT_101)
+    padded = cv2.copyMakeBorder(normalised, 0, ph - h, 0, pw - w, cv2.BORDER_REFLECT_101)
     th, ys = _tiles(ph, tile_px, overlap_px, stride)
     tw, xs = _tiles(pw, tile_px, overlap_px, stride)
-    batch = np.stack([padded[y : y + th, x : x + tw] for y in ys for x in xs])
-    # NHWC uint8 -> channels-last float: the layout the CPU convolutions run fastest in
-    x_in = torch.from_numpy(batch).permute(0, 3, 1, 2).float().div_(255)
-    x_in = x_in.contiguous(memory_format=torch.channels_last)
-    with torch.inference_mode():
-        prob = torch.sigmoid(model(x_in))[:, 0].numpy()
+    prob = _run(model, np.stack([padded[y : y + th, x : x + tw] for y in ys for x in xs]))
     out = np.zeros((ph, pw), np.float32)
     k = 0
     for i, y in enumerate(ys):
@@ -53,3 +48,15 @@ def marker_heatmap(
             out[y + y0 : y + th, x + x0 : x + tw] = prob[k, y0:, x0:]
             k += 1
     return out[:h, :w]
+
+
+def window_heat(
+    model: MarkerUNet, normalised: np.ndarray, centres_px: np.ndarray, half_px: int
+) -> np.ndarray:
+    """Marker probability (N, 2 half + 1 rounded up to the stride, same) in windows of the
+    normalised image centred on each (x, y) point (reflected at the image border)."""
+    size = -(-(2 * half_px + 1) // model.stride) * model.stride
+    pad = size
+    padded = cv2.copyMakeBorder(normalised, pad, pad, pad, pad, cv2.BORDER_REFLECT_101)
+    corners = np.round(np.asarray(centres_px, np.float64)).astype(int) - size // 2 + pad
+    return _run(model, np.stack([padded[y : y + size, x : x + size] for x, y in corners]))

@@ -121,4 +121,6 @@ def fit_layout(
         count = int((res[0] >= 0).sum())
         if best is None or (count, -res[2]) > (best[0], -best[1]):
             best = (count, res[2], LayoutFit(res[0], res[1], res[2]))
+        if count == len(model):
+            break  # every marker matched: the next hypotheses can only tie
     return None if best is None else best[2]

@@ -12,6 +12,7 @@ from edge.errors import ModelLoadError
 
 WEIGHTS_PATH = Path(__file__).parents[1] / "unet_markers.pt"  # edge/unet_markers.pt
 DEFAULT_CHANNELS = (8, 16, 32, 64)
+DEFAULT_IN_CHANNELS = 1  # the normalised grey image (edge.vision.normalise)
 
 
 def _block(in_ch: int, out_ch: int) -> nn.Sequential:
@@ -27,12 +28,16 @@ def _block(in_ch: int, out_ch: int) -> nn.Sequential:
 
 
 class MarkerUNet(nn.Module):
-    """U-Net that maps an RGB image (N, 3, H, W) in [0, 1] to marker logits (N, 1, H, W)."""
+    """U-Net that maps a normalised grey image (N, 1, H, W) in [-1, 1] to marker logits
+    (N, 1, H, W)."""
 
-    def __init__(self, channels: tuple[int, ...] = DEFAULT_CHANNELS) -> None:
+    def __init__(
+        self, channels: tuple[int, ...] = DEFAULT_CHANNELS, in_channels: int = DEFAULT_IN_CHANNELS
+    ) -> None:
         super().__init__()
         self.channels = tuple(channels)
-        ins = (3, *self.channels[:-1])
+        self.in_channels = int(in_channels)
+        ins = (self.in_channels, *self.channels[:-1])
         self.down = nn.ModuleList(_block(i, o) for i, o in zip(ins, self.channels, strict=True))
         pairs = list(zip(self.channels[:-1], self.channels[1:], strict=True))
         self.up = nn.ModuleList(nn.ConvTranspose2d(hi, lo, 2, stride=2) for lo, hi in pairs)
@@ -99,7 +104,11 @@ def fuse_batchnorm(model: MarkerUNet) -> MarkerUNet:
 
 def save_model(model: MarkerUNet, path: Path, metrics: dict[str, float] | None = None) -> None:
     """Write the weights and the architecture to `path`."""
-    payload = {"channels": list(model.channels), "state_dict": model.state_dict()}
+    payload = {
+        "channels": list(model.channels),
+        "in_channels": model.in_channels,
+        "state_dict": model.state_dict(),
+    }
     payload["metrics"] = dict(metrics or {})
     torch.save(payload, path)
 
@@ -110,10 +119,17 @@ def load_model(path: Path = WEIGHTS_PATH) -> MarkerUNet:
         raise ModelLoadError(f"marker model weights not found: {path} (run `python -m edge.train`)")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-        model = MarkerUNet(tuple(int(c) for c in payload["channels"]))
+        channels = tuple(int(c) for c in payload["channels"])
+        in_channels = int(payload.get("in_channels", 3))  # files without it are RGB models
+        model = MarkerUNet(channels, in_channels)
         model.load_state_dict(payload["state_dict"])
     except Exception as exc:  # torch raises many types for a bad file
         raise ModelLoadError(f"marker model weights unreadable: {path}: {exc}") from exc
+    if in_channels != DEFAULT_IN_CHANNELS:
+        raise ModelLoadError(
+            f"marker model {path} takes {in_channels} input channels; this server feeds it "
+            f"{DEFAULT_IN_CHANNELS} (a normalised grey image): retrain with `python -m edge.train`"
+        )
     fused = fuse_batchnorm(model.eval())
     with torch.no_grad():  # denormal weights make CPU convolutions crawl; they change nothing
         for p in fused.parameters():

@@ -23,6 +23,49 @@ def refine_saddle(
     return best
 
 
+def refine_in_window(
+    image: np.ndarray, u_px: float, v_px: float, radius_px: float
+) -> tuple[float, float, float] | None:
+    """refine_saddle on a grey copy of only the window around (u, v) of a BGR or grey image."""
+    half = int(2 * np.clip(radius_px * 0.55, 3, 40) + 8)  # the search's reach, and its ring
+    h, w = image.shape[:2]
+    x0, y0 = max(0, int(u_px) - half), max(0, int(v_px) - half)
+    x1, y1 = min(w, int(u_px) + half + 1), min(h, int(v_px) + half + 1)
+    crop = image[y0:y1, x0:x1]
+    gray = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY) if crop.ndim == 3 else crop
+    found = refine_saddle(gray, u_px - x0, v_px - y0, radius_px)
+    return None if found is None else (found[0] + x0, found[1] + y0, found[2])
+
+
+def asymmetry_in_window(image: np.ndarray, u_px: float, v_px: float, radius_px: float) -> float:
+    """How far the disc around (u, v) is from point symmetry: mean |I(c + d) - I(c - d)| over
+    the mean absolute deviation (0 for a clear cross-hair, about 1 or more when something covers
+    part of it). A BGR or grey image; only the window is converted."""
+    reach = int(np.ceil(0.8 * radius_px)) + 2
+    h, w = image.shape[:2]
+    x0, y0 = max(0, int(u_px) - reach), max(0, int(v_px) - reach)
+    crop = image[y0 : min(h, int(v_px) + reach + 1), x0 : min(w, int(u_px) + reach + 1)]
+    gray = (cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY) if crop.ndim == 3 else crop).astype(np.float32)
+    d = _half_disc(radius_px)
+    c = np.array([u_px - x0, v_px - y0], np.float32)
+    a, b = (
+        cv2.remap(
+            gray, p[None, :, 0], p[None, :, 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )[0]
+        for p in (c + d, c - d)
+    )
+    both = np.concatenate([a, b])
+    return float(np.abs(a - b).mean() / (np.abs(both - both.mean()).mean() + 4.0))
+
+
+def _half_disc(radius_px: float) -> np.ndarray:
+    """Offsets (N, 2) float32 over half a disc of 0.2-0.8 radius (each pairs with its negative)."""
+    angles = np.linspace(0, np.pi, 24, endpoint=False)
+    radii = np.linspace(0.2, 0.8, 6) * radius_px
+    offsets = radii[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], 1)[None]
+    return offsets.reshape(-1, 2).astype(np.float32)
+
+
 def _refine(
     gray: np.ndarray, u_px: float, v_px: float, radius_px: float, window: float
 ) -> tuple[float, float, float] | None:

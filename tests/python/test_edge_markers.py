@@ -1,5 +1,6 @@
-"""Marker stage: U-Net heatmap on the real master sample, saddle refinement, the 2 x 5 layout fit
-(outliers, missing markers), and the whole stage on a rendered scene with truth."""
+"""Marker stage: U-Net heatmap on the real master sample, the quadrant score, saddle refinement,
+the 2 x 5 layout fit (outliers, missing markers), the lens fit's leave-one-out residuals, and the
+whole stage on a rendered scene with truth."""
 
 from __future__ import annotations
 
@@ -9,36 +10,64 @@ import pytest
 from edge_fixtures import render_scene, shared_model
 
 from edge.config import EdgeConfig
-from edge.errors import MarkersNotFoundError
+from edge.errors import MarkersNotFoundError, ModelLoadError
 from edge.train.data import load_master
 from edge.vision.candidates import heatmap_candidates
-from edge.vision.heatmap import marker_heatmap, reduce_image
+from edge.vision.heatmap import marker_heatmap, window_heat
 from edge.vision.layout import _project, fit_layout, layout_mm
+from edge.vision.lens import Lens, fit_lens_residuals
 from edge.vision.markers import detect_markers
-from edge.vision.model import WEIGHTS_PATH
+from edge.vision.model import WEIGHTS_PATH, MarkerUNet, load_model, save_model
+from edge.vision.normalise import normalise_gray, reduced_gray
+from edge.vision.quadrant import checker_score, quadrant_candidates, ring_scores
 from edge.vision.saddle import refine_saddle, saddle_score
 
 CFG = EdgeConfig()
 
 
 def test_shipped_weights_are_small() -> None:
-    assert WEIGHTS_PATH.stat().st_size < 5_000_000
+    assert WEIGHTS_PATH.stat().st_size < 1_000_000
+
+
+def test_an_rgb_model_file_is_refused_with_a_typed_error(tmp_path) -> None:
+    path = tmp_path / "rgb.pt"
+    save_model(MarkerUNet(in_channels=3), path)
+    with pytest.raises(ModelLoadError, match="takes 3 input channels"):
+        load_model(path)
+
+
+def _master_gray(scale: float) -> np.ndarray:
+    image_rgb, _ = load_master()
+    small = cv2.resize(image_rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    return cv2.cvtColor(small, cv2.COLOR_RGB2GRAY)
 
 
 def test_master_sample_marker_is_found_at_its_label() -> None:
-    image_rgb, mask = load_master()
+    _, mask = load_master()
     ys, xs = np.nonzero(mask)
     truth = np.array([xs.mean(), ys.mean()])
-    for scale in (0.25, 0.5):  # the marker at about 18 and 36 px diameter
-        small = cv2.resize(image_rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-        heat = marker_heatmap(shared_model(), small)
+    for scale in (0.15, 0.3):  # the marker at about 11 and 21 px diameter
+        heat = marker_heatmap(shared_model(), normalise_gray(_master_gray(scale)))
         cands = heatmap_candidates(heat, scale)
         assert len(cands) >= 1
-        best = cands[0]
-        assert np.hypot(best.u_px - truth[0], best.v_px - truth[1]) < 6
+        best = cands[0]  # the heatmap finds it to about 2 px of its input; the saddle refines
+        assert np.hypot(best.u_px - truth[0], best.v_px - truth[1]) < 2 / scale
         pred = cv2.resize((heat > 0.5).astype(np.uint8), mask.shape[::-1]) > 0
         iou = (pred & (mask > 0)).sum() / (pred | (mask > 0)).sum()
         assert iou > 0.5
+
+
+def test_master_sample_marker_is_seen_in_a_window_whatever_the_light() -> None:
+    _, mask = load_master()
+    ys, xs = np.nonzero(mask)
+    centre = (np.array([[xs.mean(), ys.mean()]]) + 0.5) * 0.25 - 0.5
+    gray = _master_gray(0.25).astype(np.float64)
+    for look in (gray, 0.3 * gray, 255 * (gray / 255) ** 2.2, np.clip(gray * 2.5, 0, 255)):
+        heat = window_heat(shared_model(), normalise_gray(look.astype(np.uint8)), centre, 24)
+        assert heat.shape == (1, 56, 56)
+        assert heat[0, 24:33, 24:33].max() > 0.5
+    floor = normalise_gray(gray[2:50, 10:90].astype(np.uint8))  # plain wood: no marker
+    assert window_heat(shared_model(), floor, np.array([[30.0, 30.0]]), 24).max() < 0.5
 
 
 # where the four quadrants meet in master.png, read off a 4x enlargement by eye; the label's
@@ -151,7 +180,57 @@ def test_no_markers_is_a_typed_error() -> None:
         detect_markers(scene.image_bgr, shared_model(), CFG)
 
 
-def test_reduce_image_scale() -> None:
-    small, scale = reduce_image(np.zeros((2464, 3280, 3), np.uint8), 512)
-    assert small.shape == (385, 512, 3)
-    assert scale == pytest.approx(512 / 3280)
+def test_reduced_gray_scale() -> None:
+    small, scale = reduced_gray(np.zeros((2464, 3280, 3), np.uint8), 820)
+    assert small.shape == (616, 820) and small.dtype == np.uint8
+    assert scale == pytest.approx(0.25)
+    same, one = reduced_gray(np.zeros((616, 820), np.uint8), 820)
+    assert same.shape == (616, 820) and one == 1.0
+
+
+def test_normalised_input_ignores_gain_and_offset() -> None:
+    gray = _master_gray(0.25).astype(np.float64)
+    base = normalise_gray(gray.astype(np.uint8))
+    dim = normalise_gray((0.4 * gray + 20).astype(np.uint8))
+    # equal up to the 8-bit rounding of the dimmed copy and the contrast floor
+    assert np.abs(dim - base)[10:-10, 10:-10].mean() < 0.08
+    assert base.min() >= -1 and base.max() <= 1
+
+
+def test_quadrant_score_tells_a_cross_hair_from_an_edge_a_bar_and_a_corner() -> None:
+    img = np.full((60, 240), 180, np.float32)
+    img[20:30, 10:20] = img[30:40, 20:30] = 20  # cross-hair at (20, 30)
+    img[:, 70:] = 40  # an edge at x = 70 ...
+    img[:, 110:] = 180
+    img[26:34, 130:170] = 20  # ... a bar (tape) ...
+    img[30:, 200:] = 20  # ... and a corner of a dark shape at (200, 30)
+    score = checker_score(img, 3)
+    assert score[30, 20] > 0.9
+    for x, y in ((70, 30), (150, 30), (200, 30)):
+        assert score[y - 2 : y + 3, x - 2 : x + 3].max() < 0.5
+    rings = ring_scores(img, np.array([[19.5, 29.5], [150.0, 30.0]]), np.array([3.0, 6.0]))
+    assert rings[0].min() > 0.8 and rings[1].min() < 0.3
+
+
+def test_quadrant_candidates_are_one_per_marker_in_full_resolution_px() -> None:
+    scene = render_scene(14)
+    small, scale = reduced_gray(scene.image_bgr, 820)
+    cands = quadrant_candidates(small, scale, 0.01 * small.shape[1])
+    pts = np.array([[c.u_px, c.v_px] for c in cands])
+    nearest = np.linalg.norm(scene.markers_px[:, None] - pts[None], axis=2)
+    assert nearest.min(axis=1).max() < 3  # every marker within 3 px (a reduced px is 2)
+    assert (nearest < 20).sum() == 10  # no second candidate on a marker (rim, quadrant)
+
+
+def test_lens_leave_one_out_residual_matches_a_refit_without_the_marker() -> None:
+    rng = np.random.default_rng(5)
+    lens = Lens.nominal(3280, 2464, k1=-0.1, k2=0.02)
+    pts = lens.distort(_projected_layout(3)) + rng.normal(0, 0.3, (10, 2))
+    pts[6] += (3.0, -2.0)
+    fit = fit_lens_residuals(layout_mm(), pts, 3280, 2464)
+    for i in range(10):
+        keep = np.arange(10) != i
+        other = fit_lens_residuals(layout_mm()[keep], pts[keep], 3280, 2464)
+        refit = other.lens.distort(_project(other.homography, layout_mm()[i : i + 1]))[0]
+        assert fit.loo_residual_px[i] == pytest.approx(np.linalg.norm(refit - pts[i]), rel=0.05)
+    assert (fit.loo_residual_px >= fit.residual_px).all()
