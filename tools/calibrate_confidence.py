@@ -2,8 +2,11 @@
 under every condition of the benchmark (tools/harness/conditions.py) and a few planted faults
 (tools/harness/planted_faults.py), with whether each drop point lies within 4 mm of the truth
 (the drop error of tools/harness/condition_scores.py, ridge rule included; an answer for a
-destination without an area is wrong); fit a logistic regression (L2-penalised, by iteratively
-reweighted least squares) on the training seeds; check it on held-out seeds.
+destination without an area is wrong), and with faults planted in a stage's output
+(tools/harness/stage_faults.py: a wrong marker that bends the layout fit, floor swallowed into
+an area), so that wrong answers are seen whatever today's stages catch; fit a logistic
+regression (L2-penalised, by iteratively reweighted least squares) on the training seeds; check
+it on held-out seeds.
 
 Writes the model (edge/vision/confidence_model.json), the held-out features and outcomes with
 the reliability table (edge/vision/confidence_calibration.json, read by the tests), the
@@ -19,6 +22,7 @@ Usage: python tools/calibrate_confidence.py [--train 5] [--held-out 4] [--seed 7
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -30,6 +34,7 @@ import numpy as np
 from harness.condition_scores import RIDGE_ERROR_MM, is_wrong, score_answer
 from harness.conditions import CONDITIONS, ConditionError, ConditionScene, make_condition
 from harness.planted_faults import FAULTS, plant_fault
+from harness.stage_faults import STAGE_FAULTS, planted
 from tqdm import tqdm
 
 from agv.sim.remote_scene import render_remote_scene
@@ -46,6 +51,7 @@ DOC_PATH = ROOT / "docs" / "confidence.md"
 DOC_BEGIN = "<!-- BEGIN CALIBRATION TABLES (tools/calibrate_confidence.py; do not edit by hand) -->"
 DOC_END = "<!-- END CALIBRATION TABLES -->"
 WITHIN_MM = RIDGE_ERROR_MM  # the event the confidence estimates: within 4 mm of the truth
+ALL_FAULTS = (*FAULTS, *STAGE_FAULTS)
 BINS = (0.0, 0.25, 0.5, 0.7, 0.8, 0.9, 0.95, 1.0)  # finer where the answers are
 PENALTY = 10.0  # L2 penalty on the standardised weights (not the intercept): the lowest held-out
 # log-loss of 0.3, 1, 3, 10, 30 on the first collection
@@ -58,6 +64,7 @@ TERMS: dict[str, dict[str, float]] = {
     "recovered_corners": {},
     "contrast": {"lo": 0.0, "hi": 1.0},
     "outline_support": {"lo": 0.0, "hi": 1.0},
+    "contact_support": {"lo": 0.0, "hi": 1.0},
     "clearance_margin_mm": {"lo": -20.0, "hi": 40.0},
     "ridge_length_mm": {"log_unit": 5.0},
 }
@@ -109,12 +116,18 @@ def _finite(x: float) -> float | None:
 
 
 def collect(seeds: list[int], quiet: bool) -> list[dict[str, Any]]:
-    """Rows of every scene of the seeds, through one edge service (as one server sees them)."""
+    """Rows of every scene of the seeds, through one edge service (as one server sees them),
+    then of each seed's nominal photo with each stage fault planted."""
     svc = EdgeService(EdgeConfig(min_confidence=0.0))
     rows: list[dict[str, Any]] = []
     for seed in tqdm(seeds, desc="seeds", disable=quiet):
-        for scene in scenes_of(seed):
+        scenes = scenes_of(seed)
+        for scene in scenes:
             rows += answer_rows(svc, scene)
+        nominal = next(s for s in scenes if s.condition == "nominal")
+        for name in STAGE_FAULTS:
+            with planted(name, seed, sorted(nominal.areas)):
+                rows += answer_rows(svc, dataclasses.replace(nominal, condition=name))
     return rows
 
 
@@ -195,7 +208,7 @@ def threshold_table(pred: np.ndarray, rows: list[dict[str, Any]]) -> list[dict[s
     within-4-mm rate of those given, and the answers within 4 mm refused."""
     wrong = np.array([r["wrong"] for r in rows])
     within = np.array([r["within"] for r in rows])
-    fault = np.array([r["condition"] in FAULTS for r in rows])
+    fault = np.array([r["condition"] in ALL_FAULTS for r in rows])
     out = []
     for t in THRESHOLDS:
         kept = pred >= t
@@ -389,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
         pooled,
         FIGURE_PATH,
         f"confidence on {len(held)} held-out answers "
-        f"({args.held_out} seeds x {len(CONDITIONS)} conditions + {len(FAULTS)} faults)",
+        f"({args.held_out} seeds x {len(CONDITIONS)} conditions + {len(ALL_FAULTS)} faults)",
     )
     write_doc(doc_tables(model_data, table, thresholds, len(held)))
     _print(model_data, table, thresholds, time.perf_counter() - started)

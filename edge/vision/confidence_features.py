@@ -23,6 +23,7 @@ OUTLINE_STEP_MM = 1.0  # the outline is checked at points this far apart
 ACROSS_MM = 4.0  # grey levels compared this far inside and outside the outline (past the blur)
 BORDER_CLEAR_MM = 2.0  # outline this close to the square's edge or a marker's disc: not checked
 SUPPORTED_SHARE = 0.5  # a paper edge keeps at least this share of the paper's log contrast
+CONTACT_MM = 3.0  # outline this close to the inscribed circle is where the circle touches it
 FIT_NOISE_PX = 0.5  # a right fit's residual at any resolution: the markers' localisation noise
 
 
@@ -35,6 +36,7 @@ class ConfidenceFeatures:
     recovered_corners: int  # the destination's corner markers placed from the layout (0..4)
     contrast: float  # 1 - paper / floor light around it (the segmentation's), 0..1
     outline_support: float  # share of the outline that has a paper edge across it, 0..1
+    contact_support: float  # the same where the inscribed circle touches the outline, 0..1
     clearance_margin_mm: float  # inscribed radius minus the object's radius
     ridge_length_mm: float  # length of the set of near-optimal centres
 
@@ -71,14 +73,14 @@ def drop_shift_mm(
     return float(np.hypot(*(back[:2] / back[2] - top))) / s
 
 
-def outline_support(
+def supported_points(
     gray_top: np.ndarray, polygon_mm: BaseGeometry, contrast: float, cfg: EdgeConfig
-) -> float:
-    """Share of the outline points (away from the square's edge and the markers' discs, and
-    where the area and the floor are both wider than ACROSS_MM) where the top view is darker
-    ACROSS_MM inside than outside by at least SUPPORTED_SHARE of the paper's log contrast: an
-    outline drawn along a shadow's soft edge, or through the floor, has no such step. 1.0 when
-    no point is checked."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The checked outline points (local mm: away from the square's edge and the markers' discs,
+    and where the area and the floor are both wider than ACROSS_MM) and whether each has a
+    paper edge across it: the top view ACROSS_MM inside darker than outside by at least
+    SUPPORTED_SHARE of the paper's log contrast. An outline drawn along a shadow's soft edge, or
+    through the floor, has no such step."""
     points, normals = _outline_points(polygon_mm, cfg)
     ins, outs = points - ACROSS_MM * normals, points + ACROSS_MM * normals
     # where the area (or the floor) is thinner than that, its other side is not what is seen
@@ -86,12 +88,34 @@ def outline_support(
         polygon_mm, outs[:, 0], outs[:, 1]
     )
     if not wide.any():
-        return 1.0
+        return np.zeros((0, 2)), np.zeros(0, bool)
     inside = _sample(gray_top, ins[wide], cfg)
     outside = _sample(gray_top, outs[wide], cfg)
     step = np.log(np.maximum(outside, 1.0)) - np.log(np.maximum(inside, 1.0))
     paper_log_contrast = -np.log(1.0 - float(np.clip(contrast, 0.0, 0.95)))
-    return float(np.mean(step >= SUPPORTED_SHARE * paper_log_contrast))
+    return points[wide], step >= SUPPORTED_SHARE * paper_log_contrast
+
+
+def outline_support(
+    gray_top: np.ndarray, polygon_mm: BaseGeometry, contrast: float, cfg: EdgeConfig
+) -> float:
+    """Share of the checked outline points with a paper edge across them (1.0 when none is
+    checked)."""
+    _, supported = supported_points(gray_top, polygon_mm, contrast, cfg)
+    return float(supported.mean()) if supported.size else 1.0
+
+
+def contact_support(
+    points_mm: np.ndarray, supported: np.ndarray, centre_mm: tuple[float, float], radius_mm: float
+) -> float:
+    """Share of the checked outline points within CONTACT_MM of the inscribed circle (where it
+    touches the outline, which places the drop point) that have a paper edge across them; 1.0
+    when none is checked there."""
+    if not supported.size:
+        return 1.0
+    d = np.hypot(points_mm[:, 0] - centre_mm[0], points_mm[:, 1] - centre_mm[1])
+    near = d <= radius_mm + CONTACT_MM
+    return float(supported[near].mean()) if near.any() else 1.0
 
 
 def _outline_points(polygon_mm: BaseGeometry, cfg: EdgeConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -153,12 +177,14 @@ def destination_features(
     scale = max(px_per_mm(markers, destination, cfg), 1e-9)
     x0 = cfg.marker_spacing_mm * (destination - 1)
     local = (drop.x_mm - x0, drop.y_mm)
+    points, supported = supported_points(gray_top, polygon_mm, contrast, cfg)
     return ConfidenceFeatures(
         fit_residual_mm=max(float(markers.residual_px) - FIT_NOISE_PX, 0.0) / scale,
         drop_shift_mm=drop_shift_mm(markers, destination, local, cfg),
         recovered_corners=recovered,
         contrast=float(contrast),
-        outline_support=outline_support(gray_top, polygon_mm, contrast, cfg),
+        outline_support=float(supported.mean()) if supported.size else 1.0,
+        contact_support=contact_support(points, supported, local, drop.radius_mm),
         clearance_margin_mm=float(drop.radius_mm - cfg.object_radius_mm),
         ridge_length_mm=float(drop.ridge_length_mm),
     )

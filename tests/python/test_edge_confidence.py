@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 from edge_fixtures import render_scene, shared_model
 from flask.testing import FlaskClient
+from harness.stage_faults import Bend, bent
 from shapely.geometry import Point, Polygon
 
+import edge.vision.pipeline as pipeline
 from edge import create_app
 from edge.config import EdgeConfig
 from edge.errors import LowConfidenceError
@@ -34,6 +36,7 @@ TYPICAL = ConfidenceFeatures(
     recovered_corners=0,
     contrast=0.8,
     outline_support=1.0,
+    contact_support=1.0,
     clearance_margin_mm=30.0,
     ridge_length_mm=3.0,
 )
@@ -76,7 +79,8 @@ def test_the_model_is_the_fitted_one_and_reads_its_terms() -> None:
     ("change", "named", "lower_by"),
     [
         ({"fit_residual_mm": 2.0, "drop_shift_mm": 3.0}, "drop_shift_mm", 0.1),
-        ({"outline_support": 0.9}, "outline_support", 0.3),
+        ({"outline_support": 0.5}, "outline_support", 0.2),
+        ({"contact_support": 0.1, "outline_support": 0.7}, "contact_support", 0.3),
         ({"ridge_length_mm": 200.0, "contrast": 0.65}, "ridge_length_mm", 0.02),
         ({"recovered_corners": 3}, "recovered_corners", 0.0),
     ],
@@ -165,6 +169,34 @@ def test_a_wrong_marker_is_never_a_silent_wrong_answer() -> None:
     assert error["reasons"][0]["feature"] in ("drop_shift_mm", "fit_residual_mm")
     assert error["reasons"][0]["effect"] < 0
     assert f"below min_confidence {THRESHOLD:.2f}" in error["message"]
+
+
+def test_a_wrong_marker_that_bends_the_fit_is_refused_with_the_reason(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A wrong marker that got past the residual gate (planted after the marker stage: corner M2
+    of destination 2 moved 25 mm and the layout refitted to it): the answer would be more than
+    4 mm off, and the server says 422 low_confidence, naming the fit."""
+    scene = render_scene(5)
+    orient = pipeline.orient_markers
+    how = Bend(destination=2, corner=1, away_mm=25.0, angle_rad=0.0)
+    monkeypatch.setattr(
+        pipeline,
+        "orient_markers",
+        lambda gray, found, cfg: bent(orient(gray, found, cfg), gray.shape[:2], how, cfg),
+    )
+    answered = post(client_for(min_confidence=0.0), scene.jpeg, "?destination=2").get_json()
+    true = drop_point(scene.areas[2])
+    off_mm = math.hypot(
+        answered["drop_point_mm"]["x"] - true.x_mm, answered["drop_point_mm"]["y"] - true.y_mm
+    )
+    assert off_mm > 4.0  # the planted fault makes a bad answer
+    response = post(client_for(), scene.jpeg, "?destination=2")
+    assert response.status_code == 422
+    error = response.get_json()["error"]
+    assert error["code"] == "low_confidence" and error["threshold"] == THRESHOLD
+    assert error["confidence"] == answered["confidence"] < THRESHOLD
+    assert error["reasons"][0]["feature"] in ("drop_shift_mm", "fit_residual_mm")
 
 
 def test_low_confidence_body_names_threshold_reasons_and_candidates() -> None:
