@@ -12,7 +12,7 @@ JPEG, widths, the camera on the other side, a covered marker) over real HTTP to 
 served on loopback; one table row per condition, and with --json one object last with the
 numbers per condition (conditions.<name>) and overall (the rules: harness/condition_scores.py).
 Usage: python tools/bench_edge.py [--scenes 100] [--seed 1000] [--json] [--warmup 2]
-       python tools/bench_edge.py --conditions all [--scenes 20] [--threshold 0.5] [--json]
+       python tools/bench_edge.py --conditions all [--scenes 20] [--threshold 0.7] [--json]
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ from werkzeug.serving import make_server
 
 from agv.sim.remote_scene import RemoteScene, render_remote_scene
 from edge import create_app
+from edge.config import EdgeConfig
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -326,8 +327,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--threshold",
         type=float,
-        default=0.5,
-        help="confidence threshold of wrong_but_confident (with --conditions)",
+        default=EdgeConfig().min_confidence,
+        help="confidence threshold of wrong_but_confident (with --conditions; default: the "
+        "server's min_confidence)",
     )
     args = p.parse_args(argv)
     if args.conditions is not None:
