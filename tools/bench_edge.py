@@ -19,23 +19,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import math
 import os
 import statistics
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 import requests
 from harness.condition_scores import deficit_mm, score_condition, summarize_conditions
 from harness.conditions import ConditionError, make_condition, parse_conditions
+from harness.loopback import served
 from tqdm import tqdm
-from werkzeug.serving import make_server
 
 from agv.sim.remote_scene import RemoteScene, render_remote_scene
 from edge import create_app
@@ -204,20 +200,6 @@ def print_table(s: dict[str, Any]) -> None:
 
 
 CONDITION_SCENES = 20  # per condition: 440 requests, about 16 s CPU per scene for all 22
-
-
-@contextmanager
-def served(app: Any) -> Iterator[str]:
-    """The app served over real HTTP on loopback (werkzeug, threaded, as `python -m edge`)."""
-    logging.getLogger("werkzeug").setLevel(logging.ERROR)  # no line per request on stderr
-    server = make_server("127.0.0.1", 0, app, threaded=True)
-    thread = threading.Thread(target=server.serve_forever, args=(0.05,), daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{server.server_port}"
-    finally:
-        server.shutdown()
-        thread.join(5)
 
 
 def post_timed(

@@ -17,19 +17,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import logging
 import os
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 import requests
 from harness.faulty_camera import faulty_camera
-from werkzeug.serving import make_server
+from harness.loopback import served
 
 from agv.sim.remote_scene import render_remote_scene
 from edge import create_app
@@ -54,20 +50,6 @@ STAGES = (  # pipeline order; a stage a request did not run is left out of its s
 )
 EXTRA = ("after_total_ms", "client_ms", "cpu_ms")  # outside timings_ms
 TARGET_MEDIAN_MS, TARGET_P95_MS = 100.0, 150.0
-
-
-@contextmanager
-def served(app: Any) -> Iterator[str]:
-    """The app served over real HTTP on loopback (werkzeug, threaded, as `python -m edge`)."""
-    logging.getLogger("werkzeug").setLevel(logging.ERROR)
-    server = make_server("127.0.0.1", 0, app, threaded=True)
-    thread = threading.Thread(target=server.serve_forever, args=(0.05,), daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{server.server_port}"
-    finally:
-        server.shutdown()
-        thread.join(5)
 
 
 def timed_request(

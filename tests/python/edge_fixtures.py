@@ -13,6 +13,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from harness.loopback import served
 from shapely.geometry import Polygon
 from werkzeug.serving import make_server
 
@@ -152,14 +153,8 @@ def camera_server(frames: list[bytes], delay_s: float = 0.0) -> Iterator[str]:
     def healthz() -> str:
         return "ok"
 
-    server = make_server("127.0.0.1", 0, app, threaded=True)
-    thread = threading.Thread(target=server.serve_forever, args=(0.05,), daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{server.server_port}"
-    finally:
-        server.shutdown()
-        thread.join(5)
+    with served(app, quiet=False) as url:
+        yield url
 
 
 @functools.lru_cache(maxsize=1)

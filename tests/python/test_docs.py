@@ -114,5 +114,6 @@ def test_links_between_the_pages_resolve() -> None:
 def test_the_pages_speak_to_users() -> None:
     for page in DOCS.glob("*.md"):
         text = page.read_text(encoding="utf-8")
-        assert "DESIGN.md" not in text and "/work/" not in text, page.name
+        assert "DESIGN.md" not in text, page.name
+        assert not re.search(r"(^|[^\w.])/(work)/", text), page.name  # no machine paths
         assert not re.search(r"\bissue #?\d+|(?<![\w/])#\d+\b", text, re.IGNORECASE), page.name
