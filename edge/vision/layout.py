@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from edge.vision.homography import project
+
 
 def layout_mm(columns: int = 5, spacing_mm: float = 280.0) -> np.ndarray:
     """Cell-frame positions (2*columns, 2) of M0..M9: row y=0 then row y=spacing."""
@@ -23,12 +25,6 @@ class LayoutFit:
     assignment: np.ndarray  # (10,) candidate index or -1
     homography: np.ndarray  # (3, 3) cell mm -> image px
     residual_px: float  # RMS reprojection error of the assigned markers
-
-
-def _project(h: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Apply a 3x3 homography to (N, 2) points."""
-    q = np.c_[pts, np.ones(len(pts))] @ h.T
-    return q[:, :2] / q[:, 2:3]
 
 
 def _hypotheses(pts: np.ndarray, columns: int, k: int) -> list[tuple[int, int, int, int]]:
@@ -74,12 +70,12 @@ def _refine(model: np.ndarray, pts: np.ndarray, assign: np.ndarray, spacing_px: 
         h = _fit_assigned(model, pts, assign)
         if h is None:
             return None
-        assign = _match(_project(h, model), pts, tol * spacing_px)
+        assign = _match(project(h, model), pts, tol * spacing_px)
     h = _fit_assigned(model, pts, assign)
     if h is None:
         return None
     ok = assign >= 0
-    err = np.linalg.norm(_project(h, model[ok]) - pts[assign[ok]], axis=1)
+    err = np.linalg.norm(project(h, model[ok]) - pts[assign[ok]], axis=1)
     return assign, h, float(np.sqrt(np.mean(err**2)))
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from edge.vision.homography import project
 from edge.vision.lens import Lens, fit_lens_residuals
 
 LENS_GATE_SPACINGS = 0.01  # with the lens fitted: 1 % of the marker spacing (6 px at 3280)
@@ -37,12 +38,6 @@ class GatedFit:
     def predicted_px(self, layout_mm: np.ndarray) -> np.ndarray:
         """Image positions (distorted px) of the layout under the fit."""
         return self.lens.distort(project(self.homography, layout_mm))
-
-
-def project(h: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Apply a 3x3 homography to (N, 2) points."""
-    q = np.c_[pts, np.ones(len(pts))] @ h.T
-    return q[:, :2] / q[:, 2:3]
 
 
 def gate_fit(

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from edge.vision.homography import project
+
 MAX_ABS_K = 2.0
 K2_WEIGHT = 0.02  # weak prior on k2: two marker rows constrain it poorly
 
@@ -45,12 +47,6 @@ class Lens:
             r2 = (x * x).sum(axis=1, keepdims=True)
             x = xd / (1 + self.k1 * r2 + self.k2 * r2 * r2)
         return x * f + c
-
-
-def _project(h: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Apply a homography to (N, 2) points."""
-    q = np.c_[pts, np.ones(len(pts))] @ h.T
-    return q[:, :2] / q[:, 2:3]
 
 
 def _residuals(
@@ -132,7 +128,7 @@ def fit_lens_residuals(
         p = np.append((h0 / h0[2, 2]).ravel()[:8], [0.0, 0.0])
     lens = Lens(base.camera_matrix, float(p[8]), float(p[9]))
     h = np.append(p[:8], 1.0).reshape(3, 3)
-    err = lens.distort(_project(h, model_mm)) - image_px
+    err = lens.distort(project(h, model_mm)) - image_px
     res = _residuals(p[None], model_mm, image_px, base)[0]
     loo = _leave_one_out(_jacobian(p, res, model_mm, image_px, base), err)
     return LensFit(lens, h, np.linalg.norm(err, axis=1), loo, p)

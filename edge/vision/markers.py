@@ -17,8 +17,9 @@ from edge.config import EdgeConfig
 from edge.errors import MarkersNotFoundError
 from edge.vision.candidates import Candidate, heatmap_candidates
 from edge.vision.heatmap import marker_heatmap, window_heat
+from edge.vision.homography import project
 from edge.vision.layout import fit_layout, layout_mm
-from edge.vision.layout_gate import GatedFit, gate_fit, project
+from edge.vision.layout_gate import GatedFit, gate_fit
 from edge.vision.lens import Lens, fit_lens
 from edge.vision.model import MarkerUNet
 from edge.vision.normalise import normalise_gray, reduced_gray

@@ -13,7 +13,7 @@ import numpy as np
 
 from edge.config import EdgeConfig
 from edge.errors import OrientationUnknownError
-from edge.vision.layout import _project
+from edge.vision.homography import project
 from edge.vision.markers import MarkerResult
 
 SUB_BANDS_MM = ((25.0, 57.0), (57.0, 88.0), (88.0, 120.0))  # distance outside the row
@@ -90,7 +90,7 @@ def _band_profiles(
     rows = int(round((SUB_BANDS_MM[0][1] - SUB_BANDS_MM[0][0]) / STEP_Y_MM))
     d = np.concatenate([lo + (np.arange(rows) + 0.5) * (hi - lo) / rows for lo, hi in SUB_BANDS_MM])
     xx, yy = np.meshgrid(x, row_y + outward * d)
-    pts = markers.lens.distort(_project(markers.homography, np.stack([xx.ravel(), yy.ravel()], 1)))
+    pts = markers.lens.distort(project(markers.homography, np.stack([xx.ravel(), yy.ravel()], 1)))
     map_x = pts[:, 0].reshape(xx.shape).astype(np.float32)
     map_y = pts[:, 1].reshape(xx.shape).astype(np.float32)
     h, w = image_bgr.shape[:2]

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from edge.config import EdgeConfig
+from edge.vision.homography import project
 from edge.vision.layout import layout_mm
 from edge.vision.lens import Lens
 from edge.vision.markers import MIN_SADDLE_SCORE, MarkerResult, detect_markers
@@ -36,12 +37,6 @@ class WarmMarkers:
     lens: Lens
 
 
-def _project(h: np.ndarray, pts_mm: np.ndarray) -> np.ndarray:
-    """Apply a 3x3 homography to (N, 2) points."""
-    q = np.c_[pts_mm, np.ones(len(pts_mm))] @ h.T
-    return q[:, :2] / q[:, 2:3]
-
-
 def marker_radii_px(markers: MarkerResult, cfg: EdgeConfig) -> np.ndarray:
     """Each marker's radius in image px: the fitted layout's scale at the marker (mean of the
     two axes)."""
@@ -49,7 +44,7 @@ def marker_radii_px(markers: MarkerResult, cfg: EdgeConfig) -> np.ndarray:
     r = cfg.marker_radius_mm
     radii = []
     for c in centres:
-        ends = _project(markers.homography, c + np.array([[0.0, 0.0], [r, 0.0], [0.0, r]]))
+        ends = project(markers.homography, c + np.array([[0.0, 0.0], [r, 0.0], [0.0, r]]))
         ends = markers.lens.distort(ends)
         radii.append(0.5 * (np.linalg.norm(ends[1] - ends[0]) + np.linalg.norm(ends[2] - ends[0])))
     return np.array(radii)
@@ -92,7 +87,7 @@ def recheck(gray: np.ndarray, warm: WarmMarkers, cfg: EdgeConfig) -> MarkerResul
     homography, _ = cv2.findHomography(layout, lens.undistort(pts), 0)
     if homography is None:
         return None
-    errors = np.linalg.norm(lens.distort(_project(homography, layout)) - pts, axis=1)
+    errors = np.linalg.norm(lens.distort(project(homography, layout)) - pts, axis=1)
     if (errors > MAX_ERROR_RADII * warm.radius_px).any():
         return None
     all_found = np.ones(len(pts), bool)

@@ -14,7 +14,8 @@ from edge.errors import MarkersNotFoundError, ModelLoadError
 from edge.train.data import load_master
 from edge.vision.candidates import heatmap_candidates
 from edge.vision.heatmap import marker_heatmap, window_heat
-from edge.vision.layout import _project, fit_layout, layout_mm
+from edge.vision.homography import project
+from edge.vision.layout import fit_layout, layout_mm
 from edge.vision.lens import Lens, fit_lens_residuals
 from edge.vision.markers import detect_markers
 from edge.vision.model import WEIGHTS_PATH, MarkerUNet, load_model, save_model
@@ -129,7 +130,7 @@ def _projected_layout(seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     h = np.array([[2.3, 0.1, 400], [-0.05, 2.2, 900], [1e-5, 2e-5, 1]])
     h[:2, :2] += rng.uniform(-0.1, 0.1, (2, 2))
-    return _project(h, layout_mm()) + rng.normal(0, 0.4, (10, 2))
+    return project(h, layout_mm()) + rng.normal(0, 0.4, (10, 2))
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -150,7 +151,7 @@ def test_layout_fit_with_two_missing_markers() -> None:
     fit = fit_layout(truth[keep])
     assert fit is not None
     assert list(fit.assignment) == [0, 1, 2, -1, 3, 4, 5, 6, 7, -1]
-    predicted = _project(fit.homography, layout_mm())
+    predicted = project(fit.homography, layout_mm())
     assert np.linalg.norm(predicted[[3, 9]] - truth[[3, 9]], axis=1).max() < 3
 
 
@@ -231,6 +232,6 @@ def test_lens_leave_one_out_residual_matches_a_refit_without_the_marker() -> Non
     for i in range(10):
         keep = np.arange(10) != i
         other = fit_lens_residuals(layout_mm()[keep], pts[keep], 3280, 2464)
-        refit = other.lens.distort(_project(other.homography, layout_mm()[i : i + 1]))[0]
+        refit = other.lens.distort(project(other.homography, layout_mm()[i : i + 1]))[0]
         assert fit.loo_residual_px[i] == pytest.approx(np.linalg.norm(refit - pts[i]), rel=0.05)
     assert (fit.loo_residual_px >= fit.residual_px).all()

@@ -19,7 +19,7 @@ from agv.sim.remote_scene import render_remote_scene
 from edge import create_app
 from edge.config import EdgeConfig, load_config
 from edge.errors import OrientationUnknownError
-from edge.vision.layout import _project
+from edge.vision.homography import project
 from edge.vision.markers import MarkerResult, detect_markers
 from edge.vision.orientation import count_tape
 from edge.vision.pipeline import DeliveryResult, compute_delivery
@@ -98,7 +98,7 @@ def test_a_photo_turned_half_a_turn_gives_the_same_answer(scene, upright) -> Non
     assert np.abs(result.markers.markers_px - expected).max() < 0.5
     # and the homography is the cell frame's: it projects each marker onto its pixel
     layout = np.array([[280.0 * (i % 5), 280.0 * (i // 5)] for i in range(10)])
-    projected = result.markers.lens.distort(_project(result.markers.homography, layout))
+    projected = result.markers.lens.distort(project(result.markers.homography, layout))
     assert np.abs(projected - result.markers.markers_px).max() < 1.0
     assert result.timings_ms["orientation_ms"] < 100
 
