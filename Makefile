@@ -8,7 +8,9 @@ PIP         := $(PY) -m pip
 STAMPS      := build/stamps
 CTEST_DIR   := build/ctest
 # chromium + chromium-driver: the dashboard's browser tests (Playwright drives /usr/bin/chromium).
-APT_PACKAGES := libopencv-dev libeigen3-dev libgtest-dev cmake g++ make chromium chromium-driver
+# mosquitto: the MQTT broker of the VDA 5050 fleet interface.
+APT_PACKAGES := libopencv-dev libeigen3-dev libgtest-dev cmake g++ make chromium chromium-driver \
+                mosquitto
 CPP_SOURCES := $(shell find cpp -name '*.cpp' -o -name '*.hpp' 2>/dev/null) CMakeLists.txt
 CPP_TESTS   := $(shell find tests/cpp examples/cpp -name '*.cpp' -o -name '*.hpp' 2>/dev/null)
 JOBS        ?= 2
