@@ -20,8 +20,10 @@ from agv.mission.observer import Hold, MissionObserver, SeenFrame, TickRecord
 from agv.mission.placement import ArmPlanner, PlacementError
 from agv.mission.route_runner import DriveContext, follow_leg, turned_since
 from agv.mission.states import MissionState, StateLog
+from agv.mission.terminal_fix import FixRecord, apply_terminal_fix
 from agv.mission.ticks import STOP, Behaviour, MissionAbortError, TickInput, WheelCommand
 from agv.mission.turns import settle, turn_to_line
+from agv.mission.visual_fix import TapeEndFixer
 from agv.runtime.rate_loop import FixedRateLoop, LoopStats
 from agv.runtime.watchdog import MotorWatchdog
 from agv.vision import LineObservation, LinePipeline
@@ -50,8 +52,10 @@ class JobResult:
     job_time_s: float = 0.0
     edge_confidence: float = 0.0
     started_s: float = 0.0
+    held_s: float = 0.0  # clock seconds the operator's pause held the job (not in its timeout)
     path_mm: list[tuple[float, float, float]] = field(default_factory=list)  # t, x, y (DR)
     error_samples: list[float] = field(default_factory=list)
+    visual_fixes: list[FixRecord] = field(default_factory=list)  # at the tape ends, in order
 
 
 class MissionRunner:
@@ -102,6 +106,8 @@ class MissionRunner:
             Pose(x_mm, y_mm, heading_rad), v.top_speed_mm_s, v.track_width_mm, v.motor_lag_s
         )
         self.follower = LineFollower(config.control, config.vehicle)
+        # the final approach and the arm's reach come from the camera, not the wheels
+        self.fixer = TapeEndFixer(config.sim.onboard_camera, cell_map.tape_width_mm)
 
     def observe(self, observer: MissionObserver) -> None:
         """Show the observer every tick, looked-at frame, state change and delivery from now on."""
@@ -172,7 +178,7 @@ class MissionRunner:
             ctx.change(MissionState.PICK, "at the source, the object still held from before")
         else:
             ctx.change(MissionState.PICK, "at the source")
-            self.arm.pick(self.robot.arm)
+            self.arm.pick(self.robot.arm, lambda: self._pause_point(result))
             self.holding = True
         ctx.change(MissionState.REQUEST, "object held")
         delivery = self._ask_edge(exclude)
@@ -180,7 +186,7 @@ class MissionRunner:
         route = plan_route(self.cell_map, delivery.destination)
         ctx.change(MissionState.FOLLOW, f"route to destination {delivery.destination} planned")
         self.drive(follow_leg(ctx, route.outbound), result)
-        self._place(ctx, result, delivery)
+        self._place(ctx, result, delivery, route.outbound)
         if result.creep_mm != 0.0:
             ctx.change(
                 MissionState.CREEP, f"object placed: back {result.creep_mm:+.0f} mm to the path"
@@ -190,6 +196,7 @@ class MissionRunner:
         self.drive(self._u_turn(_start_heading_rad(route.back)), result)
         ctx.change(MissionState.RETURN, "turned toward the source")
         self.drive(follow_leg(ctx, route.back), result)
+        self._fix_at_end(result, route.back)
         ctx.change(MissionState.UTURN, "at the source")
         self.drive(self._u_turn(_start_heading_rad(route.outbound)), result)
 
@@ -280,7 +287,19 @@ class MissionRunner:
         self.follower.reset()
         return turned_rad
 
-    def _place(self, ctx: DriveContext, result: JobResult, delivery: Delivery) -> None:
+    def _fix_at_end(self, result: JobResult, leg: Leg) -> None:
+        """Stand still, then correct the dead reckoning from the tape end seen in a fresh frame
+        (mission/terminal_fix.py); without a usable frame the dead reckoning stays."""
+        self.drive(settle(2 * self.config.turn.settle_ticks), result)
+        frame = self.frame_source(self.robot.clock.now_s())
+        if frame is None:
+            result.visual_fixes.append(FixRecord(None, None, None, "no frame"))
+            return
+        record = apply_terminal_fix(self.fixer, frame.image_bgr, self.dr, leg, self.config.vehicle)
+        result.visual_fixes.append(record)
+
+    def _place(self, ctx: DriveContext, result: JobResult, delivery: Delivery, leg: Leg) -> None:
+        self._fix_at_end(result, leg)
         target = (delivery.drop_point_x_mm, delivery.drop_point_y_mm)
         x_r, y_r = cell_to_robot(*target, self.dr.pose)
         creep_mm = self.arm.creep_wanted_mm(x_r, y_r)
@@ -294,13 +313,20 @@ class MissionRunner:
             )
             self.drive(self._creep(bounded_mm), result)
             result.creep_mm = bounded_mm
+            self._fix_at_end(result, leg)  # the tape end still in view: the creep measured
             x_r, y_r = cell_to_robot(*target, self.dr.pose)
             if bounded_mm != creep_mm:  # crept as far as allowed: refuse if still out of reach
                 self.arm.refuse_if_out_of_reach(x_r, y_r, bounded_mm)
         ctx.change(MissionState.PLACE, f"drop point at ({x_r:.0f}, {y_r:.0f}) mm in robot frame")
-        self.arm.place(self.robot.arm, x_r, y_r)
+        self.arm.place(self.robot.arm, x_r, y_r, lambda: self._pause_point(result))
         self.holding = False
         result.placed_at_robot_mm = (x_r, y_r)
+
+    def _pause_point(self, result: JobResult) -> None:
+        """A safe point between two arm motions (the arm at rest, the wheels off): the
+        operator's pause holds here and a stop ends the job (MissionAbortError)."""
+        if self._hold is not None:
+            result.held_s += self._hold()
 
     def _creep(self, distance_mm: float) -> Behaviour:
         speed_mm_s = math.copysign(self.config.control.creep_speed_mm_s, distance_mm)
@@ -324,7 +350,7 @@ class MissionRunner:
         outcome: dict[str, Any] = {}
         command = next(behaviour)
         last_t_s = clock.now_s()
-        deadline_s = result.started_s + self.config.run.job_timeout_s
+        deadline_s = result.started_s + result.held_s + self.config.run.job_timeout_s
         camera = CameraWatch(self.config.control.frame_timeout_s, last_t_s)
 
         def tick(t_s: float) -> bool:
@@ -333,6 +359,7 @@ class MissionRunner:
             if held_s > 0.0:  # paused (on hardware the clock ran on): the robot stood still
                 last_t_s += held_s
                 deadline_s += held_s
+                result.held_s += held_s
                 camera.held(held_s)
                 t_s = clock.now_s()
             dt_s = t_s - last_t_s

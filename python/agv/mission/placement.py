@@ -6,7 +6,7 @@ arm.kinematics (C++ IK) gives the joints, arm.trajectory (ruckig) the motion bet
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from agv.config import PlacementConfig
 from agv.hardware.interface import Arm
@@ -15,6 +15,10 @@ from arm.kinematics import ArmKinematics, JointAngles, UnreachableError
 from arm.trajectory import JointTrajectory, TrajectoryError, plan_joint_trajectory
 
 JOINT_NAMES = ("yaw", "shoulder", "elbow")
+
+
+def _no_pause() -> None:
+    """The default safe point: nothing holds the arm."""
 
 
 class PlacementError(RuntimeError):
@@ -61,21 +65,35 @@ class ArmPlanner:
         """Move the arm from where it is to goal."""
         arm.follow(self.trajectory(arm.joint_positions_rad(), goal))
 
-    def pick(self, arm: Arm) -> None:
-        """Take the object at the source: open, reach down, close the gripper, lift to home."""
+    def pick(self, arm: Arm, pause: Callable[[], None] = _no_pause) -> None:
+        """Take the object at the source: open, reach down, close the gripper, lift to home.
+        `pause` is called before each step, with the arm at rest (the operator's pause holds
+        there; it may raise to end the job)."""
+        pause()
         arm.set_gripper(False)
+        pause()
         self.move(arm, self.pick_rad)
+        pause()
         arm.set_gripper(True)
+        pause()
         self.move(arm, self.home_rad)
 
-    def place(self, arm: Arm, x_mm: float, y_mm: float) -> None:
-        """Place at (x, y) on the floor (robot frame): above, down, release, up, home."""
+    def place(
+        self, arm: Arm, x_mm: float, y_mm: float, pause: Callable[[], None] = _no_pause
+    ) -> None:
+        """Place at (x, y) on the floor (robot frame): above, down, release, up, home; `pause`
+        is called before each step, as in pick (all targets are solved before the first)."""
         above = self.solve(x_mm, y_mm, self.config.carry_height_mm)
         down = self.solve(x_mm, y_mm, self.config.release_height_mm)
+        pause()
         self.move(arm, above)
+        pause()
         self.move(arm, down)
+        pause()
         arm.set_gripper(False)
+        pause()
         self.move(arm, above)
+        pause()
         self.move(arm, self.home_rad)
 
     def refuse_if_out_of_reach(self, x_mm: float, y_mm: float, crept_mm: float) -> None:
