@@ -45,6 +45,8 @@ LAYER_TABLE = """
                          agv.config agv.hardware agv.hardware.sim agv.hardware.jetank
                          agv.runtime agv.mission agv.camera agv.report arm
     agv.__main__         agv.config agv.dashboard agv.hardware agv.map agv.report agv.wiring
+    # the fleet's master control, beside the robot loop
+    agv.fleet            agv.map agv.vda5050
     # the edge server knows nothing of agv or arm; edge/__init__.py: create_app
     edge.errors
     edge.config
