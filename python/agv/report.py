@@ -118,20 +118,33 @@ def write_report(
 ) -> list[Path]:
     """Write report.json and the figures into out_dir; returns the files written."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    changes = _changes_by_job(transitions)
     body = {
         "run": run,
-        "jobs": [j.as_json() for j in jobs],
-        "state_changes": [
-            {"t_s": round(t.t_s, 3), "job": t.job, "from": str(t.source), "to": str(t.target),
-             "reason": t.reason}
-            for t in transitions
-        ],
-    }  # fmt: skip
+        "jobs": [j.as_json() | {"state_changes": changes.get(j.index, [])} for j in jobs],
+    }
     files = [out_dir / "report.json"]
     files[0].write_text(json.dumps(body, indent=2))
     files.append(plot_paths(out_dir / "paths.png", jobs, cell_map))
     files.append(plot_placements(out_dir / "placements.png", jobs, cell_map))
     return files
+
+
+def _changes_by_job(transitions: Sequence[Any]) -> dict[int, list[dict[str, Any]]]:
+    """Each job's state changes (time on the robot's clock, from, to, reason), in order."""
+    changes: dict[int, list[dict[str, Any]]] = {}
+    for t in transitions:
+        changes.setdefault(t.job, []).append(
+            {"t_s": round(t.t_s, 3), "from": str(t.source), "to": str(t.target), "reason": t.reason}
+        )
+    return changes
+
+
+def state_changes(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every state change of a loaded report.json, in order, each with its job's index."""
+    return [
+        {"job": job["index"], **change} for job in report["jobs"] for change in job["state_changes"]
+    ]
 
 
 def _axes(figsize: tuple[float, float]) -> tuple[Any, Any]:

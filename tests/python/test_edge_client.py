@@ -360,7 +360,7 @@ def test_a_job_on_low_confidence_asks_twice_then_aborts_holding_the_object(
     reason = job["reason"]
     assert "low_confidence" in reason and "asked 2 times" in reason
     assert "confidence 0.31 below threshold 0.50" in reason
-    states = [change["to"] for change in report["state_changes"]]
+    states = [change["to"] for change in job["state_changes"]]
     assert states == ["pick", "request_delivery", "aborted"]  # picked, asked, never placed
     # ground truth: nothing placed (an opened gripper would have dropped the object into the
     # world), so the object is still in the gripper; the robot stands at the source

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from agv.__main__ import main
+from agv.report import state_changes
 
 
 def closed_port() -> int:
@@ -36,10 +37,11 @@ def test_one_job_end_to_end_places_the_object_within_10_mm(
     assert (tmp_path / "placements.png").stat().st_size > 10_000
     # the table and the progress were printed, and every state change has its reason
     assert "delivered 1/1" in out and "job 1: the human lays a drop area" in out
-    states = [change["to"] for change in report["state_changes"]]
+    states = [change["to"] for change in job["state_changes"]]  # each job holds its own
     assert states[:4] == ["pick", "request_delivery", "follow_line", "junction"]
     assert states[-1] == "done"
-    assert all(change["reason"] for change in report["state_changes"])
+    assert all(change["reason"] for change in job["state_changes"])
+    assert "state_changes" not in report
 
 
 def test_edge_server_down_aborts_the_job_safely_and_exits_non_zero(
@@ -69,7 +71,7 @@ def test_edge_server_down_aborts_the_job_safely_and_exits_non_zero(
     assert "after 2 attempts" in reason and "unreachable" in reason
     # asked at 0 s (0.3 s simulated latency), again 0.2 s later: 0.8 s, then past the 0.5 s wait
     assert "edge server unavailable for 0.8 s (2 requests, the robot waited at the source" in reason
-    assert report["state_changes"][-1]["to"] == "aborted"
+    assert [job["state_changes"][-1]["to"] for job in report["jobs"]] == ["aborted", "aborted"]
     assert "FAILED after" in out and "edge server gave no delivery information" in out
     # ground truth: nothing placed, the robot standing at the source, wheels off
     (cell,) = started
@@ -120,8 +122,8 @@ def test_the_same_seeded_job_repeats_to_the_float(
     (job,) = first["jobs"]
     assert job["delivered"] is True and job["placement_error_mm"] is not None
     assert first["jobs"] == second["jobs"]  # placement error and job time to the float
-    assert first["state_changes"] == second["state_changes"]
-    times = {c["to"]: c["t_s"] for c in reversed(first["state_changes"])}  # first of each
+    assert state_changes(first) == state_changes(second)
+    times = {c["to"]: c["t_s"] for c in reversed(state_changes(first))}  # first of each
     # the request took exactly the configured simulated edge latency (0.3 s)
     assert times["follow_line"] - times["request_delivery"] == pytest.approx(
         0.3, abs=1.5e-3
