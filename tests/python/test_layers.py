@@ -26,7 +26,7 @@ LAYER_TABLE = """
     # the robot side; agv/__init__.py holds the version only, so loading the core runs no agv code
     agv                  agv._core
     agv.map
-    agv.vda5050
+    agv.vda5050          agv.map
     agv.edge_client
     agv.control          agv._core
     agv.vision           agv._core

@@ -173,6 +173,7 @@ class OrderBook:
     edges: list[Edge] = field(default_factory=list)
     actions: dict[str, ActionRecord] = field(default_factory=dict)
     errors: list[Rejection] = field(default_factory=list)
+    instant_ids: set[str] = field(default_factory=set)  # reported, but not part of the order
 
     # -- accepting ---------------------------------------------------------------------------
 
@@ -264,6 +265,7 @@ class OrderBook:
         self.order_id, self.order_update_id = order_id, update_id
         self.nodes, self.edges = nodes, edges
         self.actions = {a.action_id: a for a in self._records(nodes, edges)}
+        self.instant_ids = set()
         return Verdict.ACCEPTED_NEW, None
 
     def _take_update(
@@ -301,7 +303,11 @@ class OrderBook:
 
     def executing(self) -> bool:
         """Nodes left to traverse or an action not yet FINISHED or FAILED (Figure 8, (3))."""
-        return bool(self.nodes) or any(a.status not in DONE_STATUSES for a in self.actions.values())
+        return bool(self.nodes) or any(
+            a.status not in DONE_STATUSES
+            for a in self.actions.values()
+            if a.action_id not in self.instant_ids
+        )
 
     def decision_point(self) -> tuple[str, int]:
         """(nodeId, sequenceId) of the last released node: where the AGV must stop."""
@@ -335,6 +341,7 @@ class OrderBook:
         records = action_records(actions)
         for record in records:
             self.actions[record.action_id] = record
+            self.instant_ids.add(record.action_id)
         return records
 
     def cancel(self) -> bool:
@@ -343,7 +350,7 @@ class OrderBook:
         if not self.executing():
             return False
         for record in self.actions.values():
-            if record.status not in DONE_STATUSES:
+            if record.status not in DONE_STATUSES and record.action_id not in self.instant_ids:
                 record.status, record.result_description = "FAILED", "order cancelled"
         self.nodes, self.edges = [], []
         return True
