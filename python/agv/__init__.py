@@ -6,9 +6,17 @@ the simulated cell `sim`; the typed configuration `config` and the `edge_client`
 (the interface, the `sim` and `jetank` backends) and `runtime`; the delivery `mission`; the
 remote `camera` server, the end-of-run `report` and the operator's `dashboard`; on top `wiring`,
 which assembles a run, and the command line `__main__`. This module loads only the C++ core
-(the version), so `arm` can use the core without running any of agv's Python.
+(the version), so `arm` can use the core without running any of agv's Python. A camera-server
+install built without the core (`-C wheel.cmake=false`) takes the version from the metadata.
 """
 
-from agv._core import __version__
+try:
+    from agv._core import __version__
+except ModuleNotFoundError as missing:
+    if missing.name != "agv._core":
+        raise
+    from importlib.metadata import version
+
+    __version__ = version("agv-edge")
 
 __all__ = ["__version__"]
