@@ -237,7 +237,8 @@ def test_arm_touches_the_core_through_one_module_and_the_core_loads_no_agv_code(
     found = all_imports(PACKAGES)
     into_agv = {imp.module for imp in found if imp.target.split(".")[0] == "agv"}
     assert {m for m in into_agv if m.startswith("arm")} == {"arm.core_binding"}
-    assert {imp.target for imp in found if imp.module == "agv"} == {"agv._core"}
+    from_agv = {imp.target for imp in found if imp.module == "agv"}
+    assert {t for t in from_agv if t.split(".")[0] in PACKAGES} == {"agv._core"}  # stdlib aside
 
 
 def write(root: Path, files: dict[str, str]) -> Path:
