@@ -190,3 +190,65 @@ def test_command_line_serves_a_file(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_the_root_is_a_json_index_of_the_endpoints(sim_server):
+    """Before: GET / was Flask's HTML 404 page."""
+    r = requests.get(f"{sim_server.url}/", timeout=5)
+    assert r.status_code == 200 and r.headers["Content-Type"] == "application/json"
+    index = r.json()
+    assert index["full_width"] == 3280
+    assert {"GET /capture", "GET /capture?width=W", "GET /healthz"} <= set(index["endpoints"])
+    assert "64" in index["endpoints"]["GET /capture?width=W"]
+
+
+@pytest.mark.parametrize(
+    ("method", "path", "status", "code"),
+    [
+        ("GET", "/nope", 404, "not_found"),
+        ("GET", "/capture/", 404, "not_found"),
+        ("POST", "/capture", 405, "method_not_allowed"),
+        ("DELETE", "/healthz", 405, "method_not_allowed"),
+    ],
+)
+def test_unknown_paths_and_methods_are_json_errors_with_a_request_id(
+    sim_server, method, path, status, code
+):
+    """Before: Flask's HTML 404 and 405 pages, and no request id in any error."""
+    r = requests.request(method, f"{sim_server.url}{path}", timeout=5)
+    assert r.status_code == status and r.headers["Content-Type"] == "application/json"
+    error = r.json()["error"]
+    assert error["code"] == code and len(error["request_id"]) == 12
+    assert error["request_id"] == r.headers["X-Request-ID"]
+    if status == 404:
+        assert repr(path) in error["message"] and "GET /" in error["message"]
+    else:
+        assert "GET" in r.headers["Allow"]
+
+
+def test_every_answer_has_its_own_request_id(sim_server):
+    bad = requests.get(f"{sim_server.url}/capture", params={"width": "abc"}, timeout=5)
+    again = requests.get(f"{sim_server.url}/capture", params={"width": "abc"}, timeout=5)
+    ids = [r.json()["error"]["request_id"] for r in (bad, again)]
+    assert ids[0] != ids[1] and ids == [bad.headers["X-Request-ID"], again.headers["X-Request-ID"]]
+    health = requests.get(f"{sim_server.url}/healthz", timeout=5)
+    assert len(health.headers["X-Request-ID"]) == 12
+
+
+def test_the_in_process_server_logs_failures_but_not_each_answer(caplog, tmp_path):
+    """The robot loop's terminal gets no access line per photo; a failing request still shows.
+    Before: every line was dropped, the failure's too (and its answer was an HTML 500)."""
+
+    class Broken(FileBackend):
+        def capture_jpeg(self, width, quality):
+            raise RuntimeError("sensor on fire")
+
+    (image, _) = write_images(tmp_path)
+    with caplog.at_level("INFO", logger="werkzeug"), serve_in_background(Broken(image)) as server:
+        assert requests.get(f"{server.url}/healthz", timeout=5).status_code == 200
+        failed = requests.get(f"{server.url}/capture", timeout=5)
+    assert failed.status_code == 500 and failed.json()["error"]["code"] == "internal_error"
+    assert "sensor on fire" not in failed.text  # the details stay in the server's log
+    lines = [record.getMessage() for record in caplog.records if record.name == "werkzeug"]
+    assert not any("/healthz" in line for line in lines), lines
+    assert any("/capture" in line and "500" in line for line in lines), lines

@@ -3,15 +3,39 @@
 from __future__ import annotations
 
 import threading
+import uuid
 from dataclasses import dataclass
 from typing import Any
 
-from flask import Flask, Response, jsonify, request
+from flask import Flask, Response, g, jsonify, request
+from werkzeug.exceptions import HTTPException
 from werkzeug.serving import BaseWSGIServer, WSGIRequestHandler, make_server
 
 from agv.camera.backends import BackendError, FrameSource, SimBackend
 
 MIN_WIDTH_PX = 64
+REQUEST_ID_HEX_DIGITS = 12  # 48 random bits, as the edge server's
+ENDPOINTS = {
+    "GET /": "this index",
+    "GET /capture": "a JPEG photo at full resolution",
+    "GET /capture?width=W": f"the photo W pixels wide (an integer from {MIN_WIDTH_PX} up to "
+    "full_width)",
+    "GET /healthz": "200 when a photo can be taken now, else 503",
+}
+HTTP_CODES = {404: "not_found", 405: "method_not_allowed", 500: "internal_error"}
+
+
+def request_id() -> str:
+    """The current request's id (12 random hex digits, made on first use)."""
+    if "request_id" not in g:
+        g.request_id = uuid.uuid4().hex[:REQUEST_ID_HEX_DIGITS]
+    return str(g.request_id)
+
+
+def error(status: int, code: str, message: str) -> tuple[Response, int]:
+    """The JSON error body {"error": {code, message, request_id}} with its status."""
+    body = {"error": {"code": code, "message": message, "request_id": request_id()}}
+    return jsonify(body), status
 
 
 def create_app(source: FrameSource, *, jpeg_quality: int = 90) -> Flask:
@@ -19,9 +43,16 @@ def create_app(source: FrameSource, *, jpeg_quality: int = 90) -> Flask:
     app = Flask("agv.camera")
     app.config["SOURCE"] = source
 
-    def error(status: int, code: str, message: str) -> tuple[Response, int]:
-        """Return the JSON error body {"error": {code, message}} with its status."""
-        return jsonify({"error": {"code": code, "message": message}}), status
+    @app.get("/")
+    def index() -> Any:
+        """The endpoints, and the source's full width."""
+        return jsonify(
+            {
+                "service": "agv camera server",
+                "full_width": source.full_width,
+                "endpoints": ENDPOINTS,
+            }
+        )
 
     @app.get("/capture")
     def capture() -> Any:
@@ -51,15 +82,36 @@ def create_app(source: FrameSource, *, jpeg_quality: int = 90) -> Flask:
             return jsonify({"status": "ok", "full_width": source.full_width})
         return error(503, "camera_unavailable", "the camera cannot take a frame now")
 
+    @app.errorhandler(HTTPException)
+    def http_error(exc: HTTPException) -> Any:
+        """404, 405 and every other HTTP error as JSON (a 405 keeps its Allow header)."""
+        status = exc.code or 500
+        message = exc.description or str(exc)
+        if status == 404:
+            message = f"no route {request.path!r}; the endpoints are listed at GET /"
+        response, _ = error(status, HTTP_CODES.get(status, "http_error"), message)
+        for name, value in exc.get_headers():
+            if name.lower() != "content-type":
+                response.headers[name] = value
+        return response, status
+
+    @app.after_request
+    def request_id_header(response: Response) -> Response:
+        """Every answer names its request id (X-Request-ID), as its error body does."""
+        response.headers["X-Request-ID"] = request_id()
+        return response
+
     return app
 
 
 class _QuietHandler(WSGIRequestHandler):
-    """Request handler that leaves logging to the caller (library code does not print)."""
+    """Request handler without the access line of every answered request (the robot loop's
+    terminal stays readable); server errors and 5xx answers are still logged."""
 
-    def log(self, type: str, message: str, *args: Any) -> None:  # noqa: A002
-        """Drop the request log line."""
-        return None
+    def log_request(self, code: int | str = "-", size: int | str = "-") -> None:
+        """Log the request only when it failed on the server's side."""
+        if str(code).isdigit() and int(code) >= 500:
+            super().log_request(code, size)
 
 
 @dataclass
