@@ -27,12 +27,20 @@ import sys
 import textwrap
 import tokenize
 import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agv.config import EDGE_MIN_CONFIDENCE_ENV, EDGE_TOKEN_ENV, AgvConfig, update_from_dict
+from agv.config import (
+    EDGE_MIN_CONFIDENCE_ENV,
+    EDGE_TOKEN_ENV,
+    AgvConfig,
+    config_rules,
+    update_from_dict,
+)
+from agv.ranges import Rule
+from agv.ranges import leaves as all_leaves
 from edge.config import ENV_PREFIX, EdgeConfig
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
@@ -68,70 +76,10 @@ UNIT_SUFFIXES = (
 )
 
 
-@dataclass(frozen=True)
-class Range:
-    """A checked interval; `text` replaces the interval in the table when the rule needs words."""
-
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    text: str = ""
-
-    def accepts(self, value: float) -> bool:
-        """True when the interval holds value."""
-        if self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)):
-            return False
-        return not (
-            self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi))
-        )
-
-    def shown(self) -> str:
-        """The interval as the table prints it."""
-        if self.text:
-            return self.text
-        if self.hi is None:
-            return f"{'>' if self.lo_open else '≥'} {_number(self.lo)}"
-        if self.lo is None:
-            return f"{'<' if self.hi_open else '≤'} {_number(self.hi)}"
-        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
-        return f"{left}{_number(self.lo)}, {_number(self.hi)}{right}"
-
-    def probes(self) -> list[float]:
-        """Values just inside and just outside each bound."""
-        values: list[float] = []
-        for bound in (self.lo, self.hi):
-            if bound is not None:
-                step = max(abs(bound) * 1e-6, 1e-9)
-                values += [bound - step, bound, bound + step]
-        return values
-
-
-# The ranges the robot configuration itself refuses values outside of (dotted keys).
-ROBOT_RANGES: dict[str, Range] = {
-    "junction.slip_allowance": Range(0.0, 1.0, hi_open=True),
-    "junction.tape_coverage_prior": Range(0.0, 1.0, lo_open=True),
-    "junction.tape_coverage_weight": Range(0.0, 1.0, lo_open=True),
-    "line_lost.settle_ticks": Range(0.0),
-    # the ROI must lie in the 300 x 300 frame: the bounds hold with the other ROI keys' defaults
-    "line.roi_x_px": Range(0.0, 80.0, text="[0, 300 − roi_width_px]"),
-    "line.roi_y_px": Range(0.0, 210.0, text="[0, 300 − roi_height_px]"),
-    "line.roi_width_px": Range(3.0, 260.0, text="[3, 300 − roi_x_px]"),
-    "line.roi_height_px": Range(3.0, 120.0, text="[3, 300 − roi_y_px]"),
-    "line.erode_iterations": Range(0.0, 50.0),
-    "line.dilate_iterations": Range(0.0, 50.0),
-    "line.min_coverage": Range(0.0, 1.0),
-    "line.max_dark_fraction": Range(0.0, 1.0, lo_open=True),
-    "line.min_contrast": Range(0.0, 255.0),
-    "line.exit_min_run_px": Range(1.0),
-    "line.max_path_width_px": Range(1.0),
-    "edge_wait.total_s": Range(0.0),
-    "edge_wait.retry_period_s": Range(0.0, lo_open=True),
-    "sim.physics_dt_s": Range(0.0, 0.05, lo_open=True),
-    "sim.drive.top_speed_mm_s": Range(0.0, lo_open=True),
-    "sim.drive.track_width_mm": Range(0.0, lo_open=True),
-    "sim.drive.slip": Range(0.0, 1.0, hi_open=True),
-    "sim.placement_error_mm": Range(0.0),
+# The rules the robot configuration itself checks (dotted keys): agv.config's one table, with
+# the simulator's; arm.motion's per-joint entries are described in MEANINGS instead.
+ROBOT_RANGES: dict[str, Rule] = {
+    key: rule for key, rule in config_rules().items() if not key.startswith("arm.motion.")
 }
 
 # Meanings of keys whose source line says nothing (or says it for the code's readers).
@@ -231,11 +179,11 @@ MEANINGS: dict[str, str] = {
     "jetank.camera.flip_method": "`nvvidconv flip-method` (0: none, 2: 180°)",
     "arm.gripper_open_rad": "gripper angle when open (assumed)",
     "arm.gripper_closed_rad": "gripper angle when closed on the object (assumed)",
-    "arm.motion": "per-joint ruckig limits (yaw, shoulder, elbow, gripper): "
-    "max_velocity_rad_s 1.5, max_acceleration_rad_s2 4.0, max_jerk_rad_s3 20.0 each "
-    "(assumed); not settable from a configuration file",
+    "arm.motion": "per-joint ruckig limits, a list of 4 mappings (yaw, shoulder, elbow, "
+    "gripper) of max_velocity_rad_s, max_acceleration_rad_s2 and max_jerk_rad_s3, each > 0; "
+    "default 1.5, 4.0 and 20.0 for every joint (assumed)",
     "arm.stow_rad": "the original demo's line-following pose (yaw, shoulder, elbow); not used "
-    "by the mission",
+    "by the mission, so a configuration file may not set it",
     "arm.geometry.yaw.min_rad": "assumed -90°",
     "arm.geometry.yaw.max_rad": "assumed +90°",
     "arm.geometry.shoulder.min_rad": "assumed 0° (elevation)",
@@ -269,7 +217,7 @@ MEANINGS: dict[str, str] = {
     "sim.remote_camera.yaw_rad": "camera yaw (0: image u along cell x, v along cell y)",
     "sim.remote_camera.dist_coeffs": "lens distortion k1, k2, p1, p2, k3 (OpenCV order)",
     "sim.lighting": "floor light seen by both cameras; none: a seeded random light per run; "
-    "not settable from a configuration file",
+    "a configuration file may not set it (`run.lighting_changes` varies it)",
     "sim.realtime": "replaced by `run.realtime` when `python -m agv` starts",
     "sim.onboard.noise_sigma": "image noise std, in grey levels",
     "sim.onboard.motion_blur": "blur each frame along the motion during the exposure",
@@ -362,7 +310,7 @@ class Section:
     rows: tuple[Row, ...]
 
 
-def sections(config: Any, meanings: dict[str, str], ranges: dict[str, Range]) -> list[Section]:
+def sections(config: Any, meanings: dict[str, str], ranges: Mapping[str, Rule]) -> list[Section]:
     """Every section of a configuration object (depth first, in field order)."""
     out: list[Section] = []
     _walk(config, "", meanings, ranges, out)
@@ -370,7 +318,7 @@ def sections(config: Any, meanings: dict[str, str], ranges: dict[str, Range]) ->
 
 
 def _walk(
-    obj: Any, prefix: str, meanings: dict[str, str], ranges: dict[str, Range], out: list[Section]
+    obj: Any, prefix: str, meanings: dict[str, str], ranges: Mapping[str, Rule], out: list[Section]
 ) -> None:
     """Append obj's section (when it has plain keys) and then its nested sections."""
     hints = typing.get_type_hints(type(obj))
@@ -471,12 +419,14 @@ def _cell(text: str) -> str:
 
 
 def check_ranges(
-    config: Any, ranges: dict[str, Range], load: Callable[[Any, str, Any], Any]
+    config: Any, ranges: Mapping[str, Rule], load: Callable[[Any, str, Any], Any]
 ) -> list[str]:
     """Problems where the configuration refuses what RANGES allows, or allows what it refuses."""
     problems = []
     leaves = dict(_numeric_leaves(config, ""))
-    for key in sorted(set(ranges) - set(leaves)):
+    # rules of strings and tuples are tested in test_config_rules.py, not probed here
+    others = {key for key, value in all_leaves(config, "") if isinstance(value, str | tuple)}
+    for key in sorted(set(ranges) - set(leaves) - others):
         problems.append(f"{key}: in RANGES but not a numeric key of the configuration")
     for key, kind in leaves.items():
         declared = ranges.get(key)

@@ -20,6 +20,13 @@ def healthz() -> Response:
             "status": "ok",
             "model_channels": list(svc.model.channels),
             "camera_url": redacted(svc.cfg.camera_url),
+            # the cell layout this server assumes, so that a robot can check it against its map
+            "layout": {
+                "marker_spacing_mm": svc.cfg.marker_spacing_mm,
+                "marker_columns": svc.cfg.marker_columns,
+                "marker_radius_mm": svc.cfg.marker_radius_mm,
+                "destinations": svc.cfg.destinations,
+            },
         }
     )
 

@@ -6,6 +6,11 @@ With --dashboard it also serves the operator's page on 127.0.0.1 (see agv.dashbo
 the run waits for Start (--dashboard-start: at once), the sim runs at --dashboard-speed x the
 wall clock, and the page stays up after the jobs until Ctrl-C (or --dashboard-linger S).
 A Stop from the page ends the run with exit code 1, its reason in the table.
+
+Exit codes: 0 every job delivered, 1 a job failed (or the operator stopped the run), 2 nothing
+could start (a bad option or configuration value, a missing map, a busy port: one line on
+stderr naming the key, the value and what is allowed), 130 on Ctrl-C and 143 on SIGTERM (the
+edge server that the run started ends with it, also when this process is killed).
 """
 
 from __future__ import annotations
@@ -13,16 +18,47 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import signal
 import sys
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import Any, NoReturn
 
-from agv.config import AgvConfig, ConfigError, apply_overrides, load_config
+from agv.config import AgvConfig, ConfigError, apply_overrides, load_config, update_from_dict
+
+# the dedicated options and the configuration keys they set
+OPTION_KEYS = {
+    "jobs": "--jobs",
+    "seed": "--seed",
+    "robot": "--robot",
+    "edge_url": "--edge",
+    "camera_url": "--camera",
+    "out_dir": "--out",
+    "map_path": "--map",
+}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line on stderr (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        """One line naming the problem, and where the options are listed."""
+        self.exit(2, f"{self.prog}: {message} (see --help)\n")
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: unwind like Ctrl-C, so that every started server is stopped."""
+
+
+def on_sigterm(_signum: int, _frame: FrameType | None) -> None:
+    """Unwind the run (a second SIGTERM during the clean-up is ignored)."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Terminated
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line."""
-    p = argparse.ArgumentParser(prog="python -m agv", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="python -m agv", description=__doc__.splitlines()[0])
     p.add_argument("--jobs", type=int, help="delivery jobs to run (default 4)")
     p.add_argument("--seed", type=int, help="seed of the simulated cell and human (default 0)")
     p.add_argument("--realtime", action="store_true", help="sim follows the wall clock")
@@ -97,10 +133,10 @@ def dashboard_options(args: argparse.Namespace) -> Any:
 
 
 def build_config(args: argparse.Namespace) -> AgvConfig:
-    """File, then --set overrides, then the dedicated options."""
+    """File, then --set overrides, then the dedicated options (an error names the option)."""
     config = load_config(args.config) if args.config else AgvConfig()
     config = apply_overrides(config, args.set)
-    run = {
+    values = {
         "jobs": args.jobs,
         "seed": args.seed,
         "robot": args.robot,
@@ -109,10 +145,34 @@ def build_config(args: argparse.Namespace) -> AgvConfig:
         "out_dir": args.out,
         "map_path": args.map,
     }
-    items = [f"run.{k}={v}" for k, v in run.items() if v is not None]
     if args.realtime:
-        items.append("run.realtime=true")
-    return apply_overrides(config, items)
+        values["realtime"] = True
+    for key, value in values.items():
+        if value is None:
+            continue
+        try:
+            config = update_from_dict(config, {"run": {key: value}})
+        except ConfigError as error:
+            raise ConfigError(f"{OPTION_KEYS.get(key, '--' + key)} {value}: {error}") from None
+    return config
+
+
+def preflight(config: AgvConfig, dashboard: Any) -> None:
+    """What must hold before anything starts: the report folder, the map, the dashboard's
+    port, the JETANK's devices (ConfigError naming the option)."""
+    from agv.wiring.preflight import (
+        check_jetank_devices,
+        check_out_dir,
+        check_port_free,
+        load_run_map,
+    )
+
+    if config.run.robot == "jetank":
+        check_jetank_devices(config)
+    check_out_dir(config.run.out_dir)
+    load_run_map(config.run.map_path)
+    if dashboard is not None:
+        check_port_free(dashboard.port)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -126,10 +186,20 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = build_config(args)
         dashboard = dashboard_options(args)
+        preflight(config, dashboard)
     except ConfigError as error:
-        print(f"agv: bad configuration: {error}", file=sys.stderr)
-        return 2
-    return run_from_config(config, dashboard)
+        return refuse(str(error))
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        return run_from_config(config, dashboard)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def refuse(message: str) -> int:
+    """One line on stderr; exit code 2 (nothing could start)."""
+    print(f"agv: {' '.join(message.split())}", file=sys.stderr, flush=True)
+    return 2
 
 
 def say(message: str) -> None:
@@ -141,6 +211,7 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
     """Start what is needed, run the jobs, print the table and write the report (with a
     dashboard: serve it, wire it in, and keep serving afterwards)."""
     from agv.hardware.interface import HardwareError
+    from agv.wiring.layout import LayoutError
     from agv.wiring.run import out_path, run_jetank, run_sim, sim_config_for
     from agv.wiring.system import StartupError, start_system
 
@@ -148,10 +219,11 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
     if dashboard is not None:  # the dashboard paces the sim itself (and holds it at a pause)
         config = dataclasses.replace(config, run=dataclasses.replace(config.run, realtime=False))
     try:
+        if config.run.edge_url:
+            check_named_edge(config)
         if config.run.robot == "jetank":
             if not config.run.edge_url:
-                say("agv: --robot jetank needs --edge URL (the edge server on the network)")
-                return 2
+                return refuse("--robot jetank needs --edge URL (the edge server on the network)")
             live = start_live(config, None, config.run.edge_url, dashboard)
             try:  # whatever the run raises, the dashboard stops serving
                 outcome = run_jetank(config, config.run.edge_url, say, live and live.attach)
@@ -174,12 +246,31 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
                     return finish_live(config, outcome, out_dir, live)
                 finally:
                     close_live(live)
-    except (StartupError, HardwareError) as error:
-        say(f"agv: cannot start: {error}")
-        return 2
+    except (StartupError, HardwareError, LayoutError) as error:
+        return refuse(f"cannot start: {error}")
+    except Terminated:
+        say("agv: terminated (SIGTERM); the servers it started are stopped")
+        return 143
     except KeyboardInterrupt:
         say("agv: interrupted")
         return 130
+
+
+def check_named_edge(config: AgvConfig) -> None:
+    """The edge server named with --edge must assume the map's layout (LayoutError naming
+    both values); in the sim, say that its camera is its own, not the simulated one."""
+    from agv.wiring.layout import check_edge_layout
+    from agv.wiring.preflight import load_run_map
+
+    url = config.run.edge_url
+    unchecked = check_edge_layout(url, load_run_map(config.run.map_path))
+    if unchecked is not None:
+        say(f"agv: note: the cell layout of the edge server at {url} is not checked: {unchecked}")
+    if config.run.robot == "sim":
+        say(
+            f"agv: note: the edge server at {url} photographs with its own camera, not the "
+            "simulated one: its answers are about the cell that camera sees"
+        )
 
 
 def start_live(config: AgvConfig, cell_map: Any, edge_url: str, options: Any) -> Any:

@@ -62,8 +62,14 @@ def test_the_glare_rule_is_line_max_dark_fraction() -> None:
         ("line.roi_x_px=1.5", r"config key 'line\.roi_x_px' must be int, got 1\.5"),
         ("line.image_width_px=320", r"unknown config key 'line\.image_width_px'"),
         ("control.max_path_coverage=0.6", r"unknown config key 'control\.max_path_coverage'"),
-        ("junction.tape_coverage_prior=0", r"junction\.tape_coverage_prior=0\.0 must be"),
-        ("junction.tape_coverage_weight=1.5", r"junction\.tape_coverage_weight=1\.5 must be"),
+        (
+            "junction.tape_coverage_prior=0",
+            r"junction\.tape_coverage_prior=0\.0 is outside \(0, 1\]",
+        ),
+        (
+            "junction.tape_coverage_weight=1.5",
+            r"junction\.tape_coverage_weight=1\.5 is outside \(0, 1\]",
+        ),
         ("line_lost.settle_ticks=-1", r"line_lost\.settle_ticks=-1 must be >= 0"),
     ],
 )

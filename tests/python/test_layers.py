@@ -26,12 +26,13 @@ LAYER_TABLE = """
     # the robot side; agv/__init__.py holds the version only, so loading the core runs no agv code
     agv                  agv._core
     agv.map
+    agv.ranges
     agv.vda5050          agv.map
     agv.edge_client
     agv.control          agv._core
     agv.vision           agv._core
-    agv.sim              agv.map
-    agv.config           agv._core agv.edge_client agv.sim arm
+    agv.sim              agv.map agv.ranges
+    agv.config           agv._core agv.edge_client agv.ranges agv.sim arm
     agv.hardware         arm
     agv.hardware.sim     agv.hardware agv.map agv.sim
     agv.hardware.jetank  agv.hardware agv.config arm
@@ -46,7 +47,7 @@ LAYER_TABLE = """
                          agv.runtime agv.mission agv.camera agv.report arm
     agv.__main__         agv.config agv.dashboard agv.hardware agv.map agv.report agv.wiring
     # the fleet's master control, beside the robot loop
-    agv.fleet            agv.map agv.vda5050
+    agv.fleet            agv.map agv.vda5050 agv.edge_client
     # the edge server knows nothing of agv or arm; edge/__init__.py: create_app
     edge.errors
     edge.config

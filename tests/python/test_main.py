@@ -92,7 +92,7 @@ def test_bad_configuration_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_jetank_without_edge_url_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--robot", "jetank"]) == 2
-    assert "needs --edge" in capsys.readouterr().out
+    assert "needs --edge" in capsys.readouterr().err
 
 
 def test_edge_server_that_cannot_be_launched_is_a_startup_error(

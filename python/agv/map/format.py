@@ -40,8 +40,9 @@ def load_map(path: str | Path) -> CellMap:
     source = str(path)
     try:
         text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise MapError(source, [MapProblem("<file>", None, f"cannot read: {exc}")]) from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise MapError(source, [MapProblem("<file>", None, f"cannot read it: {reason}")]) from exc
     return parse_map(text, source)
 
 

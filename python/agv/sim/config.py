@@ -5,8 +5,53 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from agv.ranges import ConfigError, Range, Rule, check_fields
 from agv.sim.cameras import FisheyeCamera, RemoteCameraSpec
 from agv.sim.lighting import Lighting
+
+POSITIVE = Range(0.0, lo_open=True)
+AT_LEAST_0 = Range(0.0)
+FINITE = Range()
+FRACTION = Range(0.0, 1.0)
+IMAGE_SIDE_PX = Range(1.0, 8192.0)
+ANGLE_RAD = Range(-math.pi, math.pi)
+
+# The rule of every value of the simulated cell, by its key under `sim.` (tuples: each element)
+SIM_RULES: dict[str, Rule] = {
+    "physics_dt_s": Range(0.0, 0.05, lo_open=True),
+    "floor_px_per_mm": Range(0.0, 10.0, lo_open=True),
+    "remote_px_per_mm": Range(0.0, 10.0, lo_open=True),
+    "placement_error_mm": AT_LEAST_0,
+    "object_size_mm": POSITIVE,
+    "lights_mm": FINITE,
+    "drive.top_speed_mm_s": POSITIVE,
+    "drive.track_width_mm": POSITIVE,
+    "drive.motor_time_constant_s": AT_LEAST_0,
+    "drive.slip": Range(0.0, 1.0, hi_open=True),
+    "drive.speed_noise": Range(0.0, 1.0, hi_open=True),
+    "drive.yaw_noise_rad_s": AT_LEAST_0,
+    "onboard_camera.width": IMAGE_SIDE_PX,
+    "onboard_camera.height": IMAGE_SIDE_PX,
+    "onboard_camera.focal_px": POSITIVE,
+    "onboard_camera.k": FINITE,
+    "onboard_camera.mount_mm": FINITE,
+    "onboard_camera.tilt_down_rad": Range(-math.pi / 2, math.pi / 2),
+    "onboard.exposure": POSITIVE,
+    "onboard.uneven_light": AT_LEAST_0,
+    "onboard.vignette": FRACTION,
+    "onboard.glare": FRACTION,
+    "onboard.noise_sigma": AT_LEAST_0,
+    "onboard.exposure_time_s": AT_LEAST_0,
+    "onboard.horizon_bgr": Range(0.0, 255.0),
+    "remote_camera.width": IMAGE_SIDE_PX,
+    "remote_camera.height": IMAGE_SIDE_PX,
+    "remote_camera.focal_px": POSITIVE,
+    "remote_camera.centre_mm": FINITE,
+    "remote_camera.roll_rad": ANGLE_RAD,
+    "remote_camera.pitch_rad": ANGLE_RAD,
+    "remote_camera.yaw_rad": ANGLE_RAD,
+    "remote_camera.dist_coeffs": FINITE,
+}
 
 
 @dataclass(frozen=True)
@@ -45,6 +90,7 @@ class SimConfig:
     onboard: OnboardEffects = field(default_factory=OnboardEffects)
     remote_camera: RemoteCameraSpec = field(default_factory=RemoteCameraSpec)
     lighting: Lighting | None = None  # floor light seen by both cameras; None -> seeded random
+    light_condition: str = ""  # a named condition (sim/light_conditions.py): light and effects
     floor_px_per_mm: float = 2.0  # onboard floor texture
     remote_px_per_mm: float = 2.5  # remote floor texture around the destinations
     placement_error_mm: float = 1.0  # std of the object's landing point around the gripper
@@ -57,11 +103,8 @@ class SimConfig:
     )  # ceiling lights (x, y, height above the floor) that make glare
 
     def __post_init__(self) -> None:
-        if not (0.0 < self.physics_dt_s <= 0.05):
-            raise ValueError(f"physics_dt_s={self.physics_dt_s} must be in (0, 0.05]")
-        if self.drive.track_width_mm <= 0 or self.drive.top_speed_mm_s <= 0:
-            raise ValueError(f"drive {self.drive} needs a positive track width and top speed")
-        if not (0.0 <= self.drive.slip < 1.0):
-            raise ValueError(f"slip={self.drive.slip} must be in [0, 1)")
-        if not math.isfinite(self.placement_error_mm) or self.placement_error_mm < 0:
-            raise ValueError(f"placement_error_mm={self.placement_error_mm} must be >= 0")
+        """ConfigError naming the first value (as sim.KEY) that breaks its SIM_RULES rule."""
+        rules = {f"sim.{key}": rule for key, rule in SIM_RULES.items()}
+        check_fields(self, "sim.", rules)
+        if self.lighting is not None and not isinstance(self.lighting, Lighting):
+            raise ConfigError(f"sim.lighting={self.lighting!r} must be a Lighting or None")

@@ -21,6 +21,7 @@ import requests
 
 from agv.sim.config import SimConfig
 from agv.sim.world import SimWorld
+from agv.wiring.layout import layout_environment, map_layout
 
 HEALTH_POLL_S = 0.1
 
@@ -90,14 +91,16 @@ def start_camera_server(world: SimWorld) -> tuple[str, Callable[[], Any]]:
 
 
 def start_edge_server(
-    camera_url: str, log_path: Path, timeout_s: float
+    camera_url: str, log_path: Path, timeout_s: float, environment: dict[str, str] | None = None
 ) -> tuple[str, Callable[[], None]]:
-    """`python -m edge` as a subprocess on a free port; returns (base URL, stop)."""
+    """`python -m edge` as a subprocess on a free port, which ends when this process does
+    (child_guard), with these extra variables (the map's layout); returns (base URL, stop)."""
     port = free_port()
     log_path.parent.mkdir(parents=True, exist_ok=True)
     log = log_path.open("wb")
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    command = [sys.executable, "-m", "edge", "--host", "127.0.0.1", "--port", str(port)]
+    env = dict(os.environ, PYTHONUNBUFFERED="1", **(environment or {}))
+    guard = [sys.executable, "-m", "agv.wiring.child_guard", str(os.getpid())]
+    command = [*guard, "edge", "--host", "127.0.0.1", "--port", str(port)]
     command += ["--camera", camera_url]
     try:
         process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
@@ -110,8 +113,11 @@ def start_edge_server(
         if process.poll() is None:
             return None
         log.flush()
-        tail = log_path.read_text(errors="replace")[-800:]
-        return f"edge server exited with code {process.returncode}: {tail.strip()}"
+        lines = log_path.read_text(errors="replace").strip().splitlines() or ["(no output)"]
+        return (
+            f"edge server exited with code {process.returncode}: {lines[-1].strip()} "
+            f"(its log: {log_path})"
+        )
 
     def stop() -> None:
         stop_process(process)
@@ -158,8 +164,9 @@ def start_system(
             requests.get(f"{system.camera_url}/capture", timeout=30.0)
         if not edge_url:
             system.edge_log = out_dir / "edge-server.log"
+            layout = layout_environment(map_layout(world.cell_map))
             system.edge_url, stop_edge = start_edge_server(
-                system.camera_url, system.edge_log, edge_timeout_s
+                system.camera_url, system.edge_log, edge_timeout_s, layout
             )
             system._stops.append(stop_edge)
     except BaseException:
