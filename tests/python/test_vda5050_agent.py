@@ -5,19 +5,17 @@ and every message checked against the official schemas on arrival."""
 
 from __future__ import annotations
 
-import math
 import queue
-import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
-import numpy as np
+import harness.track_vehicle
 import pytest
 
 from agv.map import load_map
 from agv.map.format import default_map_path
-from agv.vda5050.agent import Agent, VehicleError
+from agv.vda5050.agent import Agent
 from agv.vda5050.broker import Broker, BrokerAccess
 from agv.vda5050.factsheet import VehicleSpec
 from agv.vda5050.link import BrokerUrl, Credentials, Link
@@ -29,53 +27,12 @@ CELL = load_map(default_map_path())
 SPEED_MM_S = 3000.0  # fast: the protocol is under test here, not the driving
 
 
-class TrackVehicle:
-    """Moves along the map's tape between nodes on the wall clock (a stand-in for the mission:
-    these tests are about the protocol)."""
+class TrackVehicle(harness.track_vehicle.TrackVehicle):
+    """The harness's tape-following stand-in, on the default map (the protocol is under test
+    here, not the driving)."""
 
     def __init__(self, node: str) -> None:
-        self.x, self.y = CELL.nodes[node]
-        self.heading = 0.0
-        self.holding = False
-        self.drops: list[tuple[float, float] | None] = []
-        self.speed = 0.0
-        self.fail_at: str | None = None
-        self._go = threading.Event()
-        self._go.set()
-
-    def pose_mm(self) -> tuple[float, float, float]:
-        return self.x, self.y, self.heading
-
-    def speed_mm_s(self) -> float:
-        return self.speed
-
-    def drive(self, nodes: list[str], on_node: Callable[[str], bool]) -> None:
-        for a, b in zip(nodes, nodes[1:], strict=False):
-            edge = next(e for e in CELL.edges_at(a) if e.other(a) == b)
-            pts = edge.points_mm if edge.a == a else edge.points_mm[::-1]
-            for p, q in zip(pts, pts[1:], strict=False):
-                self._go.wait()
-                step = float(np.hypot(*(q - p)))
-                self.heading = math.atan2(q[1] - p[1], q[0] - p[0])
-                self.speed = SPEED_MM_S
-                time.sleep(step / SPEED_MM_S)
-                self.x, self.y = float(q[0]), float(q[1])
-            self.speed = 0.0
-            if b == self.fail_at:
-                raise VehicleError(f"lost the line before {b}")
-            if not on_node(b):
-                return
-
-    def pick(self) -> None:
-        self.holding = True
-
-    def drop(self, point_mm: tuple[float, float] | None) -> tuple[float, float]:
-        self.drops.append(point_mm)
-        self.holding = False
-        return point_mm or (420.0, 140.0)
-
-    def set_paused(self, paused: bool) -> None:
-        (self._go.clear if paused else self._go.set)()
+        super().__init__(CELL, node, SPEED_MM_S)
 
 
 class Master:
