@@ -10,7 +10,7 @@ import pytest
 from agv.config import AgvConfig, GstCameraConfig, apply_overrides
 from agv.hardware.interface import HardwareError
 from agv.hardware.jetank.backend import make_jetank_robot, open_motor_hat
-from agv.hardware.jetank.camera import GstCamera, gstreamer_pipeline
+from agv.hardware.jetank.camera import OpenCvCamera, gstreamer_pipeline
 from agv.hardware.sim import make_sim_robot
 from agv.mission.placement import ArmPlanner
 from agv.sim.world import SimWorld
@@ -62,7 +62,7 @@ def test_gstreamer_pipeline_keeps_only_the_newest_buffer() -> None:
     pipeline = gstreamer_pipeline(GstCameraConfig(sensor_id=1))
     assert pipeline.startswith("nvarguscamerasrc sensor-id=1 ! ")
     assert "width=(int)300, height=(int)300, format=(string)BGRx" in pipeline
-    assert pipeline.endswith("appsink max-buffers=1 drop=true sync=false")
+    assert pipeline.endswith("appsink name=sink max-buffers=1 drop=true sync=false")
 
 
 class ClosedCapture:
@@ -72,7 +72,7 @@ class ClosedCapture:
 
 def test_camera_that_does_not_open_is_a_hardware_error() -> None:
     with pytest.raises(HardwareError, match="nvarguscamerasrc sensor-id=0"):
-        GstCamera(GstCameraConfig(), capture=ClosedCapture())
+        OpenCvCamera(GstCameraConfig(), capture=ClosedCapture())
 
 
 class SilentBus:
@@ -112,7 +112,7 @@ def test_jetank_run_closes_the_robot_when_setup_fails_after_it_opened(
     from agv.wiring import run
 
     robot = OpenRobot()
-    monkeypatch.setattr(backend, "make_jetank_robot", lambda _jetank, _arm: robot)
+    monkeypatch.setattr(backend, "make_jetank_robot", lambda _jetank, _arm, _say: robot)
 
     def no_runner(*_args: object) -> None:
         raise HardwareError("servo bus /dev/ttyTHS1 answered nothing")

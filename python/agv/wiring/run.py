@@ -131,7 +131,7 @@ def run_jetank(
 
     cell_map = load_map(config.run.map_path or default_map_path())
     planner = ArmPlanner(config.arm, config.placement)
-    robot = make_jetank_robot(config.jetank, config.arm)
+    robot = make_jetank_robot(config.jetank, config.arm, progress)
     reader = LatestFrameReader(robot.camera, config.control.stale_frame_s)
     period_s = 1.0 / config.control.rate_hz
     started_s = time.perf_counter()

@@ -6,11 +6,12 @@ touches it; each missing piece raises HardwareError with what was tried and how 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from agv.config import JetankConfig
 from agv.hardware.interface import HardwareError, Robot
-from agv.hardware.jetank.camera import GstCamera
+from agv.hardware.jetank.camera import open_camera
 from agv.hardware.jetank.motor_hat import MotorChannels, MotorHat
 from agv.hardware.jetank.pca9685 import MODE1, PCA9685
 from agv.hardware.wall_clock import WallClock
@@ -63,10 +64,20 @@ def open_servo_arm(cfg: JetankConfig, arm: ArmConfig) -> Any:
     return ServoArm(ScsBus(port), arm)
 
 
-def make_jetank_robot(cfg: JetankConfig, arm_config: ArmConfig) -> Robot:
-    """The four parts of the JETANK, opened and checked; HardwareError when one is missing."""
+def make_jetank_robot(
+    cfg: JetankConfig,
+    arm_config: ArmConfig,
+    announce: Callable[[str], None] = lambda _line: None,
+) -> Robot:
+    """The four parts of the JETANK, opened and checked; HardwareError when one is missing.
+    announce gets one line saying how the camera is read."""
     wheels = open_motor_hat(cfg)
     arm = open_servo_arm(cfg, arm_config)
     clock = WallClock()
-    camera = GstCamera(cfg.camera, now_s=clock.now_s)
+    try:
+        camera, how = open_camera(cfg.camera, now_s=clock.now_s)
+    except HardwareError:
+        wheels.stop()
+        raise
+    announce(how)
     return Robot(wheels=wheels, camera=camera, arm=arm, clock=clock, name="jetank")

@@ -1,13 +1,16 @@
-"""The JETANK's CSI camera through GStreamer (nvarguscamerasrc) and OpenCV.
+"""The JETANK's CSI camera through GStreamer (nvarguscamerasrc): read by PyGObject or by OpenCV.
 
 The pipeline follows JetBot's (NVIDIA-AI-IOT/jetbot, jetbot/camera/opencv_gst_camera.py,
 `_gst_str`): nvarguscamerasrc -> NVMM NV12 at the capture mode -> nvvidconv (scale) -> BGRx ->
 videoconvert -> appsink. Ours adds a BGR caps filter and an appsink that keeps only the newest
 buffer (max-buffers=1 drop=true sync=false), so frames never queue up behind the control loop.
+OpenCV from PyPI is built without GStreamer, so `open_camera` reads the pipeline through
+PyGObject (agv.hardware.jetank.gst) unless cv2.getBuildInformation() lists GStreamer.
 """
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 from typing import Any
@@ -15,11 +18,12 @@ from typing import Any
 import numpy as np
 
 from agv.config import GstCameraConfig
-from agv.hardware.interface import CameraFrame, HardwareError
+from agv.hardware.interface import Camera, CameraFrame, HardwareError
+from agv.hardware.jetank.gst import APPSINK, GstPipelineCamera
 
 
 def gstreamer_pipeline(config: GstCameraConfig) -> str:
-    """The GStreamer pipeline string for cv2.VideoCapture(..., cv2.CAP_GSTREAMER)."""
+    """The CSI camera's GStreamer pipeline, BGR frames at the output size into APPSINK."""
     return (
         f"nvarguscamerasrc sensor-id={config.sensor_id} ! "
         f"video/x-raw(memory:NVMM), width=(int){config.capture_width_px}, "
@@ -28,13 +32,46 @@ def gstreamer_pipeline(config: GstCameraConfig) -> str:
         f"nvvidconv flip-method={config.flip_method} ! "
         f"video/x-raw, width=(int){config.output_width_px}, "
         f"height=(int){config.output_height_px}, format=(string)BGRx ! "
-        "videoconvert ! video/x-raw, format=(string)BGR ! "
-        "appsink max-buffers=1 drop=true sync=false"
+        f"videoconvert ! video/x-raw, format=(string)BGR ! {APPSINK}"
     )
 
 
-class GstCamera:
-    """Blocking reads from the GStreamer pipeline, stamped with the robot's clock."""
+def opencv_has_gstreamer(build_information: str) -> bool:
+    """True when cv2.getBuildInformation()'s Video I/O section says `GStreamer: YES`."""
+    found = re.search(r"^\s*GStreamer:\s*(\w+)", build_information, re.MULTILINE)
+    return found is not None and found.group(1).upper() == "YES"
+
+
+def open_camera(
+    config: GstCameraConfig,
+    now_s: Callable[[], float] = time.monotonic,
+    build_information: str | None = None,
+) -> tuple[Camera, str]:
+    """The camera, read by OpenCV when its build has GStreamer, else by PyGObject; and a line
+    saying which (build_information: cv2.getBuildInformation(), read when None)."""
+    if build_information is None:
+        import cv2
+
+        build_information = cv2.getBuildInformation()
+    pipeline = gstreamer_pipeline(config)
+    size = f"{config.output_width_px}x{config.output_height_px}"
+    source = f"nvarguscamerasrc sensor-id={config.sensor_id} at {config.capture_fps} fps, {size}"
+    if opencv_has_gstreamer(build_information):
+        camera: Camera = OpenCvCamera(config, now_s=now_s)
+        return camera, f"camera: {source}, read by OpenCV's GStreamer backend"
+    try:
+        camera = GstPipelineCamera(pipeline, now_s=now_s)
+    except HardwareError as error:
+        if 'no element "nvarguscamerasrc"' not in str(error):
+            raise
+        raise HardwareError(
+            f"{error} (nvarguscamerasrc is JetPack's CSI camera source: is this the JETANK?)"
+        ) from None
+    return camera, f"camera: {source}, read by PyGObject (this OpenCV has no GStreamer)"
+
+
+class OpenCvCamera:
+    """Blocking reads from the pipeline through cv2.VideoCapture(..., cv2.CAP_GSTREAMER)."""
 
     def __init__(
         self,
@@ -49,8 +86,7 @@ class GstCamera:
         if not capture.isOpened():
             raise HardwareError(
                 "onboard camera did not open: GStreamer pipeline with nvarguscamerasrc "
-                f"sensor-id={config.sensor_id} failed (is this a Jetson with the CSI camera, "
-                "and OpenCV built with GStreamer?)"
+                f"sensor-id={config.sensor_id} failed (is this a Jetson with the CSI camera?)"
             )
         self._capture = capture
         self._sequence = 0
