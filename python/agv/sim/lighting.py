@@ -1,4 +1,7 @@
-"""Lighting of the floor: exposure, colour cast, a gradient, soft world-fixed light/shadow spots."""
+"""Lighting of the floor: exposure, colour cast, a gradient, soft world-fixed light/shadow spots,
+hard-edged casts (a person's or a shelf's shadow, a spotlight's disc), and the onboard camera's
+effects of a harsh room (mains flicker through a rolling shutter, exposure steps, the arm's own
+shadow, lamps reflected by glossy tape, a long exposure)."""
 
 from __future__ import annotations
 
@@ -6,6 +9,44 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+# the arm's shadow on the floor ahead in the robot frame (x forward, y left; mm): the forearm
+# and the gripper lit from behind on the left, a band across the tape in the line's region
+ARM_SHADOW_MM = ((96.0, 55.0), (118.0, 55.0), (160.0, -40.0), (138.0, -40.0))
+
+
+@dataclass(frozen=True)
+class Cast:
+    """A hard-edged patch of light or shadow fixed to the floor: a polygon in the cell frame
+    (mm), its gain (< 1 a shadow, > 1 a spotlight), its edge's blur (penumbra) in mm."""
+
+    outline_mm: tuple[tuple[float, float], ...]
+    gain: float
+    penumbra_mm: float = 1.5
+
+
+@dataclass(frozen=True)
+class CameraLight:
+    """The onboard camera's share of a harsh room; each effect is off at its default."""
+
+    flicker_depth: float = 0.0  # light swing (fraction) at twice the mains frequency
+    flicker_hz: float = 100.0  # the swing's frequency: 100 (50 Hz mains) or 120 (60 Hz)
+    row_time_s: float = 8.3e-5  # rolling shutter: each row is exposed this much after the last
+    exposure_steps: tuple[tuple[float, float], ...] = ()  # (from t_s, gain): sudden steps
+    arm_shadow_gain: float = 1.0  # < 1: the arm's shadow (ARM_SHADOW_MM) in view, hard-edged
+    tape_glare: float = 0.0  # peak brightness (0..1) of lamps reflected by the glossy tape
+    lamps_mm: tuple[tuple[float, float, float], ...] = ()  # the lamps the tape reflects
+    exposure_time_s: float | None = None  # a longer exposure (more motion blur); None: config
+    noise_sigma: float | None = None  # sensor noise in grey levels; None: the config's
+
+    def exposure_at(self, t_s: float) -> float:
+        """The exposure gain of the step in force at t_s (1 before the first)."""
+        gain = 1.0
+        for start_s, step_gain in self.exposure_steps:
+            if start_s > t_s:
+                break
+            gain = step_gain
+        return gain
 
 
 @dataclass(frozen=True)
@@ -19,6 +60,8 @@ class Lighting:
     vignette: float = 0.25  # gain loss at the image corner
     noise_sigma: float = 3.0  # grey levels
     centre_mm: tuple[float, float] = (560.0, 140.0)
+    casts: tuple[Cast, ...] = ()  # hard-edged shadows and light discs (onboard floor only)
+    camera: CameraLight = field(default_factory=CameraLight)
 
     def floor_gain(self, points_mm: np.ndarray) -> np.ndarray:
         """Return the illumination gain at cell-frame floor points (... x 2)."""

@@ -14,8 +14,16 @@ import numpy as np
 from agv.sim.cameras import FisheyeCamera
 from agv.sim.config import OnboardEffects
 from agv.sim.floor import FloorTexture
+from agv.sim.harsh_effects import (
+    add_glossy,
+    apply_cast,
+    arm_shadow,
+    gaussian_patch,
+    mirror_points,
+    row_gains,
+)
 from agv.sim.kinematics import Pose
-from agv.sim.lighting import Lighting
+from agv.sim.lighting import CameraLight, Lighting
 
 LIGHT_STEP_MM = 16.0
 
@@ -24,6 +32,8 @@ NOISE_BANK = 8
 GLARE_SIGMA_PX = 9.0
 MIP_LEVELS = 3
 MIP_TEXELS = 2.5  # texels per pixel above which the next coarser level is used
+GLOSS_GREY = 70.0  # texels darker than this are glossy (tape, marker black): alpha = gloss
+TAPE_GLARE_SIGMA_PX = (9.0, 16.0)  # across and along the view: a lamp's streak on the tape
 
 
 class OnboardRenderer:
@@ -36,12 +46,14 @@ class OnboardRenderer:
         effects: OnboardEffects,
         lights_mm: tuple[tuple[float, float, float], ...],
         seed: int,
+        camera_light: CameraLight | None = None,
     ) -> None:
-        """Texture: BGRA, floor light already applied (see lit_floor)."""
+        """Texture: BGRA, floor light already applied, alpha the gloss (see lit_floor)."""
         self.camera = camera
         self.texture = texture
         self.effects = effects
         self.lights_mm = lights_mm
+        self.harsh = camera_light or CameraLight()
         pts, floor = camera.floor_points()
         pts[~floor] = FAR_AWAY_MM
         rows = np.flatnonzero(floor.any(axis=1))
@@ -53,7 +65,8 @@ class OnboardRenderer:
         self.bands = _mip_bands(self.floor_pts, self.first_floor_row, texture.px_per_mm)
         self.band_pts = [np.ascontiguousarray(self.floor_pts[r0:r1]) for _, r0, r1 in self.bands]
         self.pyramid = _pyramid(texture.image_bgr)
-        self.gain_u8 = self._vignette()
+        self.gain_f32 = self._vignette() * arm_shadow(camera, self.harsh.arm_shadow_gain)
+        self.gain_u8 = cv2.merge([np.clip(self.gain_f32 * 128.0, 0, 255).astype(np.uint8)] * 3)
         rng = np.random.default_rng(seed)
         self.noise = [
             np.clip(
@@ -62,20 +75,28 @@ class OnboardRenderer:
             for _ in range(NOISE_BANK)
         ]
         self.glare_patch = self._glare_patch()
+        self.tape_glare_patch = gaussian_patch(TAPE_GLARE_SIGMA_PX, self.harsh.tape_glare)
+        self.gloss: np.ndarray | None = None  # the last view's gloss (alpha), for tape glare
         self.frame_index = 0
 
     def render(
-        self, pose: Pose, speed_mm_s: float = 0.0, yaw_rate_rad_s: float = 0.0
+        self,
+        pose: Pose,
+        speed_mm_s: float = 0.0,
+        yaw_rate_rad_s: float = 0.0,
+        time_s: float = 0.0,
     ) -> np.ndarray:
-        """Return a BGR frame (H x W x 3 uint8) at the pose, with blur for the given motion."""
+        """Return a BGR frame (H x W x 3 uint8) at the pose and time, blurred by the motion."""
         fx = self.effects
         img = self._view(pose)
         if fx.motion_blur:
             self._blur(img, speed_mm_s, yaw_rate_rad_s)
-        self._shade(img, pose)
+        self._shade(img, time_s)
         self._glare(img, pose)
-        if fx.noise_sigma > 0:
-            beta = fx.noise_sigma / 16.0
+        self._tape_glare(img, pose)
+        sigma = fx.noise_sigma if self.harsh.noise_sigma is None else self.harsh.noise_sigma
+        if sigma > 0:
+            beta = sigma / 16.0
             noise = self.noise[self.frame_index % NOISE_BANK]
             cv2.addWeighted(img, 1.0, noise, beta, -128.0 * beta, dst=img)
         self.frame_index += 1
@@ -101,6 +122,9 @@ class OnboardRenderer:
         frame = np.empty((self.camera.height, self.camera.width, 3), dtype=np.uint8)
         frame[: self.first_floor_row] = self.effects.horizon_bgr
         border = (*self.effects.horizon_bgr, 0)
+        gloss = None
+        if self.harsh.tape_glare > 0 and self.harsh.lamps_mm:
+            gloss = np.zeros((self.camera.height, self.camera.width), dtype=np.uint8)
         for (level, r0, r1), pts in zip(self.bands, self.band_pts, strict=True):
             maps = cv2.transform(pts, self._affine(pose, 0.5**level))
             map1, map2 = cv2.convertMaps(maps, None, cv2.CV_16SC2)  # type: ignore[call-overload]
@@ -113,29 +137,36 @@ class OnboardRenderer:
                 borderValue=border,
             )
             cv2.cvtColor(bgra, cv2.COLOR_BGRA2BGR, dst=frame[r0:r1])
+            if gloss is not None:
+                gloss[r0:r1] = bgra[..., 3]
+        self.gloss = gloss
         return frame
 
-    def _shade(self, img: np.ndarray, pose: Pose) -> None:
-        """Apply exposure and vignette (in place); the floor's own light is in the texture."""
-        cv2.multiply(img, self.gain_u8, dst=img, scale=1.0 / 128.0)
+    def _shade(self, img: np.ndarray, time_s: float) -> None:
+        """Apply exposure, vignette and the arm's shadow, and the exposure step and the
+        rolling shutter's flicker bands in force at time_s (in place); the floor's own light is
+        in the texture."""
+        harsh = self.harsh
+        if harsh.flicker_depth <= 0 and not harsh.exposure_steps:
+            cv2.multiply(img, self.gain_u8, dst=img, scale=1.0 / 128.0)
+            return
+        rows = row_gains(harsh, self.camera.height, time_s) * np.float32(128.0)
+        g = np.clip(self.gain_f32 * rows[:, None], 0, 255).astype(np.uint8)
+        cv2.multiply(img, cv2.merge([g, g, g]), dst=img, scale=1.0 / 128.0)
+
+    def _tape_glare(self, img: np.ndarray, pose: Pose) -> None:
+        """Add the lamps' reflections on the glossy tape (in place): bright only where the view
+        shows gloss (the tape's and the markers' black) and a lamp's mirror image falls."""
+        if self.gloss is None:
+            return
+        for u, v in mirror_points(self.camera, pose, self.harsh.lamps_mm, 5.0):
+            add_glossy(img, self.gloss, self.tape_glare_patch, int(round(u)), int(round(v)))
 
     def _glare(self, img: np.ndarray, pose: Pose) -> None:
         """Add the specular reflections of the ceiling lights (in place)."""
         if self.effects.glare <= 0 or not self.lights_mm:
             return
-        cam_h = self.camera.mount_mm[2]
-        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
-        cx = pose.x_mm + self.camera.mount_mm[0] * c
-        cy = pose.y_mm + self.camera.mount_mm[0] * s
-        lights = np.array(self.lights_mm, dtype=np.float64)
-        t = cam_h / (cam_h + lights[:, 2])
-        px = cx + (lights[:, 0] - cx) * t - pose.x_mm
-        py = cy + (lights[:, 1] - cy) * t - pose.y_mm
-        robot = np.stack([px * c + py * s, px * s - py * c], axis=1)  # cell -> robot frame
-        ahead = robot[:, 0] > self.camera.mount_mm[0]
-        if not ahead.any():
-            return
-        for u, v in self.camera.project(robot[ahead]):
+        for u, v in mirror_points(self.camera, pose, self.lights_mm):
             self._add_patch(img, int(round(u)), int(round(v)))
 
     def _add_patch(self, img: np.ndarray, u: int, v: int) -> None:
@@ -156,18 +187,18 @@ class OnboardRenderer:
     def _blur(self, img: np.ndarray, speed_mm_s: float, yaw_rate_rad_s: float) -> None:
         """Smear the frame over the exposure: driving streaks vertically, turning horizontally."""
         near_px_per_mm = 1.0  # image scale of the floor just ahead of the robot
-        ky = int(round(abs(speed_mm_s) * near_px_per_mm * self.effects.exposure_time_s))
-        kx = int(round(abs(yaw_rate_rad_s) * self.camera.focal_px * self.effects.exposure_time_s))
+        exposure_s = self.harsh.exposure_time_s or self.effects.exposure_time_s
+        ky = int(round(abs(speed_mm_s) * near_px_per_mm * exposure_s))
+        kx = int(round(abs(yaw_rate_rad_s) * self.camera.focal_px * exposure_s))
         if kx > 1 or ky > 1:
             cv2.blur(img, (max(1, kx), max(1, ky)), dst=img)
 
     def _vignette(self) -> np.ndarray:
-        """Return exposure x vignette per pixel, x 128, as a 3-channel uint8 image."""
+        """Return exposure x vignette per pixel (float32, H x W)."""
         h, w = self.camera.height, self.camera.width
         v, u = np.mgrid[0:h, 0:w].astype(np.float32)
         r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / ((w / 2) ** 2 + (h / 2) ** 2)
-        gain = self.effects.exposure * (1.0 - self.effects.vignette * r2) * 128.0
-        return cv2.merge([np.clip(gain, 0, 255).astype(np.uint8)] * 3)
+        return (self.effects.exposure * (1.0 - self.effects.vignette * r2)).astype(np.float32)
 
     def _glare_patch(self) -> np.ndarray:
         """Return a Gaussian glare spot (uint8, 3 channels)."""
@@ -179,9 +210,10 @@ class OnboardRenderer:
 
 
 def lit_floor(texture: FloorTexture, light: Lighting, unevenness: float = 1.0) -> FloorTexture:
-    """Return a BGRA copy of the texture with the floor's light multiplied in.
+    """Return a BGRA copy of the texture with the floor's light multiplied in (the hard-edged
+    casts at full resolution) and its gloss in alpha (255 on the tape's and markers' black).
 
-    `unevenness` scales the light's departure from flat (0: flat, 1: as the Lighting says).
+    `unevenness` scales the smooth light's departure from flat (0: flat, 1: as the Lighting says).
     """
     h, w = texture.image_bgr.shape[:2]
     step = LIGHT_STEP_MM * texture.px_per_mm
@@ -195,7 +227,12 @@ def lit_floor(texture: FloorTexture, light: Lighting, unevenness: float = 1.0) -
     )
     gain = cv2.cvtColor(np.ascontiguousarray(grid[:h, :w]), cv2.COLOR_GRAY2BGRA)
     bgra = cv2.cvtColor(texture.image_bgr, cv2.COLOR_BGR2BGRA)
+    grey = cv2.cvtColor(texture.image_bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    bgra[..., 3] = np.clip((GLOSS_GREY - grey) * (255.0 / 40.0), 0, 255).astype(np.uint8)
+    gain[..., 3] = 128
     cv2.multiply(bgra, gain, dst=bgra, scale=1.0 / 128.0)
+    for cast in light.casts:
+        apply_cast(bgra, cast, texture)
     return FloorTexture(bgra, texture.x0_mm, texture.y0_mm, texture.px_per_mm)
 
 

@@ -23,6 +23,7 @@ from agv.sim.floor import (
     map_bounds_mm,
 )
 from agv.sim.kinematics import DriveState, Pose, drive_step
+from agv.sim.light_conditions import light_condition
 from agv.sim.lighting import Lighting, random_lighting
 from agv.sim.onboard_render import OnboardRenderer, lit_floor
 from agv.sim.remote_render import RemoteRenderer, encode_jpeg
@@ -54,6 +55,9 @@ class SimWorld:
         )
         self.seed = seed
         self.config = config or SimConfig()
+        if self.config.light_condition:
+            named = light_condition(self.config.light_condition, seed)
+            self.config = replace(self.config, lighting=named.lighting, onboard=named.effects)
         seeds = np.random.SeedSequence(seed).spawn(4)
         self._drive_rng = np.random.default_rng(seeds[0])
         self._place_rng = np.random.default_rng(seeds[1])
@@ -179,7 +183,7 @@ class SimWorld:
             s, w = self._state, self.config.drive.track_width_mm
             speed = 0.5 * (s.left_mm_s + s.right_mm_s)
             yaw_rate = (s.left_mm_s - s.right_mm_s) / w
-            return self._onboard.render(self.pose, speed, yaw_rate)
+            return self._onboard.render(self.pose, speed, yaw_rate, self._time_s)
 
     def remote_camera(self, width: int | None = None) -> PinholeCamera:
         """Return the remote camera model at the given width (default: full resolution)."""
@@ -225,8 +229,9 @@ class SimWorld:
     def _make_onboard(self) -> OnboardRenderer:
         cfg = self.config
         return OnboardRenderer(
-            cfg.onboard_camera, self._floor, cfg.onboard, cfg.lights_mm, self.seed
-        )
+            cfg.onboard_camera, self._floor, cfg.onboard, cfg.lights_mm, self.seed,
+            self.lighting.camera,
+        )  # fmt: skip
 
     # --- the human and the arm ----------------------------------------------------------------
     @property
