@@ -36,6 +36,9 @@ class JobReport:
     true_path_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
     true_area_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
     dr_path_mm: list[tuple[float, float]] = field(default_factory=list, repr=False)
+    # the visual fix the placement used: its edge-fit residual, how far it moved the odometry
+    visual_fix_residual_mm: float | None = None
+    visual_fix_correction_mm: float | None = None
 
     def as_json(self) -> dict[str, Any]:
         """The report.json entry (paths left out: they go into the figures)."""
@@ -54,6 +57,8 @@ class JobReport:
             "job_time_s": round(self.job_time_s, 2),
             "tracking_rms_mm": _round(self.tracking_rms_mm),
             "creep_mm": round(self.creep_mm, 1),
+            "visual_fix_residual_mm": _round(self.visual_fix_residual_mm),
+            "visual_fix_correction_mm": _round(self.visual_fix_correction_mm),
         }
 
 

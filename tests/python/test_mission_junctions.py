@@ -233,7 +233,7 @@ def test_heavy_slip_j1_is_seen_late_inside_the_widened_window() -> None:
     assert (MissionState.JUNCTION, "J1 seen, action right") in reasons
     assert (MissionState.FOLLOW, "line re-acquired after the turn at J1") in reasons
     assert reasons[-1][0] == MissionState.TERMINAL
-    assert runner.dr.grip == pytest.approx(0.8)  # learnt at J1 (0.75 true), clamped at grip_min
+    assert runner.dr.grip == pytest.approx(0.75, abs=0.01)  # learnt at J1 (0.75 true)
     assert world.pose.x_mm == pytest.approx(140.0, abs=4.0)  # on the branch to T1
 
 

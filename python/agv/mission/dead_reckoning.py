@@ -17,6 +17,7 @@ from agv.map.frames import wrap_angle
 # 5 % slip and light changes single measurements stray by up to ~0.1 (mission bench: a jump
 # of 0.1 taken whole made the placement max 5.0 -> 7.9 mm); over 0.2 the grip itself changed
 GRIP_JUMP = 0.2
+ANCHORS = 8  # map corrections remembered
 
 
 @dataclass
@@ -40,6 +41,9 @@ class DeadReckoning:
         self._right_mm_s = 0.0
         self.travelled_mm = 0.0
         self.grip = 1.0  # driven / commanded track speed, estimated from map landmarks
+        # (travelled_mm, x_mm, y_mm) at the last few map corrections: a later fix measures the
+        # grip over the stretch since one of them
+        self.anchors: list[tuple[float, float, float]] = []
 
     def update(self, left_cmd: float, right_cmd: float, dt_s: float) -> None:
         """Advance by dt_s with the track commands in force during that time."""
@@ -62,6 +66,7 @@ class DeadReckoning:
         self.pose.y_mm = y_mm
         if heading_rad is not None:
             self.pose.heading_rad = wrap_angle(heading_rad)
+        self.anchors = [*self.anchors[-(ANCHORS - 1) :], (self.travelled_mm, x_mm, y_mm)]
 
     def pull_toward(self, x_mm: float, y_mm: float, heading_rad: float, gain: float) -> None:
         """Move the pose the fraction gain of the way toward a map pose known to be near (the

@@ -29,6 +29,7 @@ from agv.runtime.watchdog import MotorWatchdog
 from agv.vision import LineObservation, LinePipeline
 
 LOG = logging.getLogger("agv.mission")
+SEE_TAPE_MM = 30.0  # at a tape end, back up until the view shows this much tape for the fix
 
 
 class DeliverySource(Protocol):
@@ -56,6 +57,7 @@ class JobResult:
     path_mm: list[tuple[float, float, float]] = field(default_factory=list)  # t, x, y (DR)
     error_samples: list[float] = field(default_factory=list)
     visual_fixes: list[FixRecord] = field(default_factory=list)  # at the tape ends, in order
+    placement_fix: FixRecord | None = None  # the visual fix the arm's reach was computed from
 
 
 class MissionRunner:
@@ -196,7 +198,7 @@ class MissionRunner:
         self.drive(self._u_turn(_start_heading_rad(route.back)), result)
         ctx.change(MissionState.RETURN, "turned toward the source")
         self.drive(follow_leg(ctx, route.back), result)
-        self._fix_at_end(result, route.back)
+        self._fix_at_end(result, route.back, SEE_TAPE_MM)
         ctx.change(MissionState.UTURN, "at the source")
         self.drive(self._u_turn(_start_heading_rad(route.outbound)), result)
 
@@ -287,19 +289,25 @@ class MissionRunner:
         self.follower.reset()
         return turned_rad
 
-    def _fix_at_end(self, result: JobResult, leg: Leg) -> None:
+    def _fix_at_end(self, result: JobResult, leg: Leg, see_mm: float = 0.0) -> None:
         """Stand still, then correct the dead reckoning from the tape end seen in a fresh frame
-        (mission/terminal_fix.py); without a usable frame the dead reckoning stays."""
-        self.drive(settle(2 * self.config.turn.settle_ticks), result)
-        frame = self.frame_source(self.robot.clock.now_s())
-        if frame is None:
-            result.visual_fixes.append(FixRecord(None, None, None, "no frame"))
-            return
-        record = apply_terminal_fix(self.fixer, frame.image_bgr, self.dr, leg, self.config.vehicle)
-        result.visual_fixes.append(record)
+        (mission/terminal_fix.py); with less than see_mm of tape in view, back up and look
+        again. Without a usable frame the dead reckoning stays."""
+        for attempt in range(2):
+            self.drive(settle(2 * self.config.turn.settle_ticks), result)
+            frame = self.frame_source(self.robot.clock.now_s())
+            record = FixRecord(None, None, None, "no frame")
+            if frame is not None:
+                record = apply_terminal_fix(
+                    self.fixer, frame.image_bgr, self.dr, leg, self.config.vehicle
+                )
+            result.visual_fixes.append(record)
+            if attempt or record.seen_mm >= see_mm or frame is None:
+                return
+            self.drive(self._creep(record.seen_mm - see_mm), result)
 
     def _place(self, ctx: DriveContext, result: JobResult, delivery: Delivery, leg: Leg) -> None:
-        self._fix_at_end(result, leg)
+        self._fix_at_end(result, leg, SEE_TAPE_MM)
         target = (delivery.drop_point_x_mm, delivery.drop_point_y_mm)
         x_r, y_r = cell_to_robot(*target, self.dr.pose)
         creep_mm = self.arm.creep_wanted_mm(x_r, y_r)
@@ -317,6 +325,7 @@ class MissionRunner:
             x_r, y_r = cell_to_robot(*target, self.dr.pose)
             if bounded_mm != creep_mm:  # crept as far as allowed: refuse if still out of reach
                 self.arm.refuse_if_out_of_reach(x_r, y_r, bounded_mm)
+        result.placement_fix = next((f for f in reversed(result.visual_fixes) if f.applied), None)
         ctx.change(MissionState.PLACE, f"drop point at ({x_r:.0f}, {y_r:.0f}) mm in robot frame")
         self.arm.place(self.robot.arm, x_r, y_r, lambda: self._pause_point(result))
         self.holding = False

@@ -40,7 +40,8 @@ def turn_to_line(
     that shows the path centred: no more than centred_error_max still ahead in the turn's
     direction (or already past the axis). The first sighting (|error| <= reacquire_error_max)
     comes about 10 degrees early, since the camera looks ahead of the track centre.
-    If the profile ends first, the turn goes on slowly for up to search_extra_rad.
+    If the profile ends first, the turn goes on slowly until the dead reckoning has turned up
+    to search_extra_rad past the angle.
     `closed` is False when the line never came back (the caller stops safely). The camera's
     silence is the drive loop's to notice (MissionRunner.drive), blind or looking.
     """
@@ -63,11 +64,17 @@ def turn_to_line(
             return True, done_rad
         look_from = turn.reacquire_after_fraction - 0.1
         command = rotation_command(rate_rad_s, vehicle, look=fraction >= look_from)
-    extra_rad = 0.0
+    # on slipping tracks the profile turns less than planned: go on slowly until the dead
+    # reckoning (whose grip knows the slip) has turned search_extra_rad past the angle, within
+    # a time that the nominal rate would need three times over
     command = rotation_command(direction * turn.search_rate_rad_s, vehicle)
-    while extra_rad < turn.search_extra_rad:
+    extra_rad = direction * (turned_rad() - angle_rad)
+    budget_s = 3.0 * (turn.search_extra_rad - extra_rad) / turn.search_rate_rad_s
+    searched_s = 0.0
+    while extra_rad < turn.search_extra_rad and searched_s < budget_s:
         tick = yield command
-        extra_rad += turn.search_rate_rad_s * tick.dt_s
+        searched_s += tick.dt_s
+        extra_rad = direction * (turned_rad() - angle_rad)
         if centred(tick.observation, direction, turn):
             return True, angle_rad + direction * extra_rad
     return False, angle_rad + direction * extra_rad

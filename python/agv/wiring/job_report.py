@@ -9,6 +9,7 @@ from agv.report import JobReport
 def robot_report(result: JobResult) -> JobReport:
     """The job's report row without ground truth: on hardware the whole row, in the sim the row
     the simulated session completes with the truth."""
+    fix = result.placement_fix
     return JobReport(
         index=result.index,
         destination=result.destination,
@@ -25,4 +26,6 @@ def robot_report(result: JobResult) -> JobReport:
         tracking_rms_mm=None,
         creep_mm=result.creep_mm,
         dr_path_mm=[(x, y) for _, x, y in result.path_mm],
+        visual_fix_residual_mm=fix.residual_mm if fix else None,
+        visual_fix_correction_mm=fix.correction_mm if fix else None,
     )
