@@ -62,14 +62,20 @@ def test_bad_since_is_a_400(client: FlaskClient, since: str) -> None:
 
 
 def test_stop_is_final_and_pause_resumes(ctx: DashboardContext, client: FlaskClient) -> None:
-    def send(action: str) -> str:
-        return str(client.post("/api/control", json={"action": action}).get_json()["run_state"])
+    def send(action: str) -> tuple[int, str]:
+        answer = client.post("/api/control", json={"action": action})
+        body = answer.get_json()
+        return answer.status_code, str(body.get("run_state") or body["error"]["code"])
 
-    assert [send(a) for a in ("pause", "start", "stop", "start")] == [
-        "paused",
-        "running",
-        "stopped",
-        "stopped",
+    sent = [send(a) for a in ("pause", "pause", "resume", "stop", "stop", "start", "resume")]
+    assert sent == [
+        (200, "paused"),
+        (200, "paused"),  # asked again: already so
+        (200, "running"),
+        (200, "stopped"),
+        (200, "stopped"),
+        (409, "not_now"),  # a stop is final
+        (409, "not_now"),
     ]
     assert ctx.controls.run_state is RunState.STOPPED
 
@@ -188,3 +194,99 @@ def test_an_oversized_body_is_a_json_413(client: FlaskClient) -> None:
 
 def test_a_bad_since_is_named_in_the_error(client: FlaskClient) -> None:
     assert "since='-3'" in client.get("/api/state?since=-3").get_json()["error"]["message"]
+
+
+@pytest.mark.parametrize("action", ["start", "pause", "resume", "stop", "lay_area"])
+def test_every_command_after_the_run_is_a_json_409(
+    ctx: DashboardContext, client: FlaskClient, action: str
+) -> None:
+    """Before: after the run Pause and Stop answered 200 and did nothing."""
+    ctx.controls.finish()
+    answer = client.post("/api/control", json={"action": action})
+    assert answer.status_code == 409 and answer.mimetype == "application/json"
+    error = answer.get_json()["error"]
+    assert error["code"] == "run_finished"
+    assert error["message"] == f"{action!r} refused: the run is over: start a new one"
+    assert client.get("/api/state").get_json()["run_state"] == "finished"
+    assert ctx.controls.take_lay_area_requests() == 0
+
+
+def test_after_the_run_tuning_is_refused_but_saving_it_still_works(
+    ctx: DashboardContext, client: FlaskClient
+) -> None:
+    client.post("/api/tuning", json={"kd": 0.5})
+    ctx.controls.finish()
+    refused = client.post("/api/tuning", json={"kd": 0.75})
+    assert refused.status_code == 409 and refused.get_json()["error"]["code"] == "run_finished"
+    assert ctx.controls.tuning()[1].kd == 0.5
+    assert client.post("/api/tuning/save").status_code == 200  # what was tuned can be kept
+    assert ctx.config_path is not None
+    assert yaml.safe_load(ctx.config_path.read_text())["control"]["kd"] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("waiting", "sent", "refused", "message"),
+    [
+        (True, ["resume"], "resume", "the run has not started: press Start"),
+        (True, ["pause"], "pause", "the run has not started: press Start"),
+        (False, ["pause", "start"], "start", "the run is paused: Resume continues it"),
+        (False, ["stop", "resume"], "resume", "the robot was stopped: a stop is final"),
+    ],
+)
+def test_a_command_that_does_not_apply_now_is_a_409_saying_why(
+    tmp_path: Path, waiting: bool, sent: list[str], refused: str, message: str
+) -> None:
+    controls = Controls(wait_for_start=waiting)
+    client = create_dashboard_app(DashboardContext(Telemetry(), controls, MAP)).test_client()
+    for action in sent[:-1]:
+        assert client.post("/api/control", json={"action": action}).status_code == 200
+    before = controls.run_state
+    answer = client.post("/api/control", json={"action": sent[-1]})
+    assert answer.status_code == 409
+    assert answer.get_json()["error"] == {
+        "code": "not_now",
+        "message": f"{refused!r} refused: {message}",
+    }
+    assert controls.run_state is before
+
+
+def test_finished_jobs_fill_the_results_in_the_state_and_the_jobs_api(
+    ctx: DashboardContext, client: FlaskClient
+) -> None:
+    assert client.get("/api/jobs").get_json() == {"jobs": [], "finished": False}
+    second = {"number": 2, "destination": 1, "drop_point_mm": None, "placement_error_mm": None,
+              "job_time_s": 3.0, "delivered": False,
+              "outcome": "failed: edge server down"}  # fmt: skip
+    first = {"number": 1, "destination": 4, "drop_point_mm": [1024.1, 206.9],
+             "placement_error_mm": 2.1, "job_time_s": 55.7, "delivered": True,
+             "outcome": "delivered"}  # fmt: skip
+    ctx.telemetry.publish_job_result(second)
+    ctx.telemetry.publish_job_result(first)
+    assert client.get("/api/jobs").get_json()["jobs"] == [first, second]  # in job order
+    ctx.telemetry.publish_job_result(first | {"placement_error_mm": 1.5})  # the truth, later
+    ctx.controls.finish()
+    jobs = client.get("/api/jobs").get_json()
+    assert [j["placement_error_mm"] for j in jobs["jobs"]] == [1.5, None] and jobs["finished"]
+    assert client.get("/api/state").get_json()["jobs"] == jobs["jobs"]
+
+
+def test_the_server_logs_failed_requests_but_not_every_poll(
+    ctx: DashboardContext, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Before: werkzeug wrote an access line for every poll into the run's terminal."""
+    server = DashboardServer(ctx)
+    try:
+        with caplog.at_level("INFO", logger="werkzeug"):
+            for _ in range(3):
+                assert requests.get(f"{server.url}api/state", timeout=5).status_code == 200
+            assert requests.get(f"{server.url}api/nope", timeout=5).status_code == 404
+
+            def broken(samples_after: int = 0) -> dict[str, object]:
+                raise RuntimeError("telemetry broke")
+
+            monkeypatch.setattr(ctx.telemetry, "snapshot", broken)
+            assert requests.get(f"{server.url}api/state", timeout=5).status_code == 500
+    finally:
+        server.stop()
+    lines = [r.getMessage() for r in caplog.records if r.name == "werkzeug"]
+    assert len(lines) == 1 and "/api/state" in lines[0] and "500" in lines[0], lines

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 from pathlib import Path
 from types import SimpleNamespace
@@ -96,13 +97,13 @@ def gate_for(controls: Controls, runner: Any, laid: list[int] | None = None) -> 
     return OperatorGate(controls, Telemetry(), runner, Pace(0.0), lay)
 
 
-def test_gate_passes_while_running_and_holds_a_pause_until_start() -> None:
+def test_gate_passes_while_running_and_holds_a_pause_until_resume() -> None:
     controls = Controls()
     runner = fake_runner([5.0, 7.5])
     gate = gate_for(controls, runner)
     assert gate() == 0.0 and runner.wheels.stops == 0
     controls.command("pause")
-    threading.Timer(0.05, controls.command, args=("start",)).start()
+    threading.Timer(0.05, controls.command, args=("resume",)).start()
     assert gate() == 2.5  # the clock seconds it held (the hardware's wall clock ran on)
     assert runner.wheels.stops == 1
     assert not gate.telemetry.snapshot()["holding"]
@@ -148,7 +149,8 @@ def test_gate_says_so_on_the_page_when_the_runner_refuses_a_tuning() -> None:
     assert gate() == 0.0
     assert (config.control.kp, config.control.kd) == (1.0, 9.0)  # nothing changed
     notes = [event["reason"] for event in gate.telemetry.snapshot()["events"]]
-    assert "tuning not applied: control.kd=9.0 is outside [0.0, 5.0]" in notes
+    refused = r"tuning not applied: control\.kd=9\.0 is outside \[0(\.0)?, 5(\.0)?\]"
+    assert any(re.fullmatch(refused, note) for note in notes), notes
 
 
 def test_map_geometry_is_the_cell_frame_of_the_default_map() -> None:
@@ -343,3 +345,56 @@ def test_publisher_refuses_a_drawing_past_its_size_bound(monkeypatch: pytest.Mon
         assert telemetry.remote_image() == (0, None)
     finally:
         server.shutdown()
+
+
+def test_publisher_fills_a_row_per_finished_job_and_the_report_refines_it() -> None:
+    """Before: the outcome of job 1 disappeared when job 2 started."""
+    telemetry, runner = Telemetry(), publisher_runner()
+    publisher = LivePublisher(telemetry, runner, UNUSED_EDGE, None)
+    log = StateLog()
+    log.listeners.append(publisher.on_state)
+    log.change(2.0, 1, MissionState.PICK, "at the source")
+    publisher._job.update(destination=3, drop_point_mm=[700.0, 150.0])  # as on_delivery does
+    log.change(40.25, 1, MissionState.DONE, "back at the source")
+    log.change(40.25, 2, MissionState.PICK, "at the source")
+    log.change(43.0, 2, MissionState.ABORTED, "stopped by the operator (dashboard)")
+    rows = telemetry.snapshot()["jobs"]
+    assert rows == [
+        {"number": 1, "destination": 3, "drop_point_mm": [700.0, 150.0],
+         "placement_error_mm": None, "job_time_s": 38.2, "delivered": True,
+         "outcome": "delivered"},
+        {"number": 2, "destination": None, "drop_point_mm": None, "placement_error_mm": None,
+         "job_time_s": 2.8, "delivered": False,
+         "outcome": "failed: stopped by the operator (dashboard)"},
+    ]  # fmt: skip
+    # the simulation's report of job 1: the truth's placement error and verdict
+    entry = {"index": 1, "destination": 3, "drop_point_mm": {"x": 700.04, "y": 149.96},
+             "placement_error_mm": 2.345, "job_time_s": 38.25, "delivered": False,
+             "reason": "object not inside the drop area"}  # fmt: skip
+    publisher.on_job_report(entry)
+    first = telemetry.job_results()[0]
+    assert first["placement_error_mm"] == 2.3 and first["drop_point_mm"] == [700.0, 150.0]
+    assert first["outcome"] == "failed: object not inside the drop area"
+    assert len(telemetry.job_results()) == 2
+
+
+@pytest.mark.parametrize("stopped", [False, True])
+def test_the_end_of_the_run_is_shown_and_refuses_later_commands(stopped: bool) -> None:
+    from agv.dashboard.controls import CommandRefusedError, RunState
+    from agv.dashboard.live import DashboardOptions, LiveDashboard
+
+    live = LiveDashboard(AgvConfig(), load_map(default_map_path()), UNUSED_EDGE, DashboardOptions())
+    live.controls.command("start")
+    if stopped:
+        live.controls.command("stop")
+    for n, delivered in ((1, True), (2, not stopped)):
+        live.telemetry.publish_job_result({"number": n, "delivered": delivered})
+    live.finished("exit code 1" if stopped else "exit code 0")
+    assert live.controls.run_state is RunState.FINISHED
+    text = live.telemetry.snapshot()["finished"]
+    if stopped:
+        assert text == "Run finished: delivered 1/2 jobs, stopped by the operator (exit code 1)"
+    else:
+        assert text == "Run finished: delivered 2/2 jobs (exit code 0)"
+    with pytest.raises(CommandRefusedError, match="the run is over"):
+        live.controls.command("pause")

@@ -9,9 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from flask import Blueprint, Flask, Response, current_app, jsonify, request
-from werkzeug.serving import make_server
+from werkzeug.serving import WSGIRequestHandler, make_server
 
-from agv.dashboard.controls import Controls, TuningError
+from agv.dashboard.controls import REFUSALS, CommandRefusedError, Controls, RunState, TuningError
 from agv.dashboard.telemetry import Telemetry
 
 STATIC_DIR = Path(__file__).parent / "static"
@@ -42,6 +42,12 @@ def _error(status: int, code: str, message: str) -> tuple[Response, int]:
     return jsonify({"error": {"code": code, "message": message}}), status
 
 
+def _refused(action: str, state: RunState) -> tuple[Response, int]:
+    """409: the command does not apply in this run state (run_finished once the run is over)."""
+    code = "run_finished" if state is RunState.FINISHED else "not_now"
+    return _error(409, code, str(CommandRefusedError(action, state)))
+
+
 @api.get("/")
 def index() -> Response:
     """The page itself (plain HTML, JS and CSS)."""
@@ -66,6 +72,14 @@ def state() -> Response | tuple[Response, int]:
     snap["tuning"] = asdict(tuning) | {"version": version}
     snap["simulated"] = ctx.simulated
     return jsonify(snap)
+
+
+@api.get("/api/jobs")
+def jobs() -> Response:
+    """The finished jobs' results (destination, drop point, placement error, time, outcome)."""
+    ctx = _ctx()
+    finished = ctx.controls.run_state is RunState.FINISHED
+    return jsonify({"jobs": ctx.telemetry.job_results(), "finished": finished})
 
 
 @api.get("/api/map")
@@ -132,15 +146,21 @@ def remote() -> Response | tuple[Response, int]:
 
 @api.post("/api/control")
 def control() -> Response | tuple[Response, int]:
-    """Start, pause, resume or stop the robot, or lay a new drop area (simulation only)."""
+    """Start, pause, resume or stop the robot, or lay a new drop area (simulation only); 409
+    for a command that does not apply now (any, once the run is over)."""
     ctx = _ctx()
     action = (request.get_json(silent=True) or {}).get("action")
     if action == "lay_area":
         if not ctx.simulated:
             return _error(400, "not_simulated", "a drop area can only be laid in the simulation")
+        state = ctx.controls.run_state
+        if state in (RunState.STOPPED, RunState.FINISHED):
+            return _refused("lay_area", state)
         return jsonify({"pending_lay_area": ctx.controls.request_lay_area()})
     try:
         run_state = ctx.controls.command(str(action))
+    except CommandRefusedError as exc:
+        return _refused(exc.action, exc.state)
     except ValueError as exc:
         return _error(400, "bad_action", str(exc))
     return jsonify({"run_state": run_state.value})
@@ -149,6 +169,8 @@ def control() -> Response | tuple[Response, int]:
 @api.post("/api/tuning")
 def tuning() -> Response | tuple[Response, int]:
     """Change PID gains and base speed; they take effect at the next control cycle."""
+    if _ctx().controls.run_state is RunState.FINISHED:
+        return _error(409, "run_finished", f"tuning refused: {REFUSALS[RunState.FINISHED]}")
     values = request.get_json(silent=True)
     if not isinstance(values, dict):
         return _error(400, "bad_body", 'expected a JSON object such as {"kp": 1.2}')
@@ -186,11 +208,22 @@ def create_dashboard_app(ctx: DashboardContext) -> Flask:
     return app
 
 
+class ErrorsOnlyLog(WSGIRequestHandler):
+    """werkzeug's request handler without the access line of every answered request (the page
+    polls several times a second); server errors and 5xx answers are still logged."""
+
+    def log_request(self, code: int | str = "-", size: int | str = "-") -> None:
+        """Log the request only when it failed on the server's side."""
+        if str(code).isdigit() and int(code) >= 500:
+            super().log_request(code, size)
+
+
 class DashboardServer:
     """The dashboard served from a background thread; `url` to open, `stop()` to end."""
 
     def __init__(self, ctx: DashboardContext, host: str = "127.0.0.1", port: int = 0) -> None:
-        self._server = make_server(host, port, create_dashboard_app(ctx), threaded=True)
+        app = create_dashboard_app(ctx)
+        self._server = make_server(host, port, app, threaded=True, request_handler=ErrorsOnlyLog)
         self.url = f"http://{host}:{self._server.server_port}/"
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
         self._thread.start()

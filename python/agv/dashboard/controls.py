@@ -24,6 +24,38 @@ class RunState(StrEnum):
     RUNNING = "running"
     PAUSED = "paused"
     STOPPED = "stopped"  # a safe stop: wheels off, mission ends
+    FINISHED = "finished"  # the run is over: no command applies any more
+
+
+# what each command does in each state: the state it leads to; a pair not listed is refused
+TRANSITIONS = {
+    ("start", RunState.WAITING): RunState.RUNNING,
+    ("start", RunState.RUNNING): RunState.RUNNING,
+    ("pause", RunState.RUNNING): RunState.PAUSED,
+    ("pause", RunState.PAUSED): RunState.PAUSED,
+    ("resume", RunState.PAUSED): RunState.RUNNING,
+    ("resume", RunState.RUNNING): RunState.RUNNING,
+    ("stop", RunState.WAITING): RunState.STOPPED,
+    ("stop", RunState.RUNNING): RunState.STOPPED,
+    ("stop", RunState.PAUSED): RunState.STOPPED,
+    ("stop", RunState.STOPPED): RunState.STOPPED,
+}
+ACTIONS = ("pause", "resume", "start", "stop")
+REFUSALS = {
+    RunState.WAITING: "the run has not started: press Start",
+    RunState.PAUSED: "the run is paused: Resume continues it",
+    RunState.STOPPED: "the robot was stopped: a stop is final",
+    RunState.FINISHED: "the run is over: start a new one",
+}
+
+
+class CommandRefusedError(ValueError):
+    """A known command that does not apply in the current run state (HTTP 409)."""
+
+    def __init__(self, action: str, state: RunState) -> None:
+        super().__init__(f"{action!r} refused: {REFUSALS.get(state, state.value)}")
+        self.action = action
+        self.state = state
 
 
 class TuningError(ValueError):
@@ -60,30 +92,33 @@ class Controls:
             return self._run_state
 
     def command(self, action: str) -> RunState:
-        """Apply 'start', 'pause', 'resume' or 'stop'; a stop is final."""
-        transitions = {
-            "start": RunState.RUNNING,
-            "resume": RunState.RUNNING,
-            "pause": RunState.PAUSED,
-            "stop": RunState.STOPPED,
-        }
-        if action not in transitions:
-            raise ValueError(f"unknown action {action!r}; expected one of {sorted(transitions)}")
+        """Apply 'start' (waiting), 'pause', 'resume' (paused) or 'stop'; a stop is final.
+        ValueError for an unknown action, CommandRefusedError for one that does not apply now
+        (e.g. anything once the run is over)."""
+        if action not in ACTIONS:
+            raise ValueError(f"unknown action {action!r}; expected one of {list(ACTIONS)}")
         with self._changed:
-            if self._run_state is not RunState.STOPPED:
-                self._run_state = transitions[action]
+            target = TRANSITIONS.get((action, self._run_state))
+            if target is None:
+                raise CommandRefusedError(action, self._run_state)
+            self._run_state = target
             self._changed.notify_all()
-            state = self._run_state
-        if state in (RunState.PAUSED, RunState.STOPPED):
+        if target in (RunState.PAUSED, RunState.STOPPED):
             for halt in self.on_halt:
-                halt(state)
-        return state
+                halt(target)
+        return target
+
+    def finish(self) -> None:
+        """The run is over: every later command is refused."""
+        with self._changed:
+            self._run_state = RunState.FINISHED
+            self._changed.notify_all()
 
     def wait_until_runnable(self, timeout_s: float) -> RunState:
         """Block while waiting or paused (up to `timeout_s`); return the state then."""
         with self._changed:
             self._changed.wait_for(
-                lambda: self._run_state in (RunState.RUNNING, RunState.STOPPED), timeout_s
+                lambda: self._run_state not in (RunState.WAITING, RunState.PAUSED), timeout_s
             )
             return self._run_state
 

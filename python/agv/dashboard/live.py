@@ -44,6 +44,15 @@ def tuning_from(config: AgvConfig) -> Tuning:
     return Tuning(kp=c.kp, ki=c.ki, kd=c.kd, cruise_speed_mm_s=c.cruise_speed_mm_s)
 
 
+def outcome_text(rows: list[dict[str, Any]], stopped: bool, summary: str) -> str:
+    """The finished run in one line: jobs delivered, the operator's stop, the run's summary."""
+    delivered = sum(bool(row["delivered"]) for row in rows)
+    parts = [f"delivered {delivered}/{len(rows)} jobs"]
+    if stopped:
+        parts.append("stopped by the operator")
+    return f"Run finished: {', '.join(parts)} ({summary})"
+
+
 class HasPose(Protocol):
     """Something with a true pose: the simulated world."""
 
@@ -57,6 +66,7 @@ class SimulatedSession(Protocol):
     world's true pose, the start of each job, the operator's stop, and the simulated human."""
 
     job_listeners: list[Callable[[int, int, Any], None]]
+    report_listeners: list[Callable[[dict[str, Any]], None]]  # each job's report.json entry
     should_stop: Callable[[], bool]
 
     @property
@@ -109,6 +119,7 @@ class LiveDashboard:
         self.controls.on_halt.append(lambda _state: gate.halt_wheels())
         if session is not None:
             session.job_listeners.append(self.publisher.on_job_start)
+            session.report_listeners.append(self.publisher.on_job_report)
             session.should_stop = lambda: self.controls.run_state is RunState.STOPPED
         self.telemetry.publish_state("idle", self._waiting_text())
         while self.controls.wait_until_runnable(POLL_S) not in (RunState.RUNNING, RunState.STOPPED):
@@ -135,11 +146,16 @@ class LiveDashboard:
         return k
 
     def finished(self, summary: str) -> None:
-        """The run is over: say so on the page and let the drawings arrive."""
+        """The run is over: say so on the page (how many jobs were delivered, whether the
+        operator stopped it), refuse every later command, and let the drawings arrive."""
+        stopped = self.controls.run_state is RunState.STOPPED
+        self.controls.finish()
         if self.publisher is not None:
             self.publisher.close()
         self.telemetry.publish_wheels_stopped()
-        self.telemetry.publish_finished(summary)
+        self.telemetry.publish_finished(
+            outcome_text(self.telemetry.job_results(), stopped, summary)
+        )
 
     def linger(self) -> None:
         """Keep serving: for linger_s seconds, or until Ctrl-C when it is None."""

@@ -93,7 +93,7 @@ class OperatorGate:
         try:
             while True:
                 state = self.controls.wait_until_runnable(POLL_S)
-                if state is RunState.STOPPED:
+                if state in (RunState.STOPPED, RunState.FINISHED):
                     raise MissionAbortError(STOP_REASON)
                 if state is RunState.RUNNING:
                     break

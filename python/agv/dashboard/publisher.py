@@ -17,6 +17,7 @@ from typing import Any
 import cv2
 import requests
 
+from agv.dashboard.job_rows import report_row, robot_row
 from agv.dashboard.telemetry import ControlSample, Telemetry
 from agv.edge_client import Delivery, EdgeError, auth_headers, read_bounded
 from agv.mission.job import MissionRunner
@@ -54,6 +55,7 @@ class LivePublisher:
         self._wall_s = wall_s
         self._next_frame_s = 0.0
         self._job: dict[str, Any] = {}
+        self._started: tuple[int, float] = (-1, 0.0)  # (job, clock at its first state change)
         self._fetches: list[threading.Thread] = []
 
     def attach(self) -> None:
@@ -93,12 +95,21 @@ class LivePublisher:
         self.telemetry.publish_state(transition.target.value, transition.reason, transition.t_s)
         if self._job.get("number") != transition.job:
             self._job = {"number": transition.job}
+        if self._started[0] != transition.job:
+            self._started = (transition.job, transition.t_s)
         if transition.target in (MissionState.DONE, MissionState.ABORTED):
             self.telemetry.publish_wheels_stopped()
-            self._job["outcome"] = (
-                "delivered" if transition.target is MissionState.DONE else transition.reason
+            delivered = transition.target is MissionState.DONE
+            self._job["outcome"] = "delivered" if delivered else transition.reason
+            job_time_s = transition.t_s - self._started[1]
+            self.telemetry.publish_job_result(
+                robot_row(self._job, delivered, transition.reason, job_time_s)
             )
         self.telemetry.publish_job(self._job)
+
+    def on_job_report(self, entry: dict[str, Any]) -> None:
+        """A finished job's report.json entry (the simulation's, with the truth): its row."""
+        self.telemetry.publish_job_result(report_row(entry))
 
     def on_job_start(self, index: int, human_k: int, area: Any) -> None:
         """A sim job begins: the truth of the area the human laid."""

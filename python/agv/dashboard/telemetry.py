@@ -56,6 +56,7 @@ class Telemetry:
         self._path: deque[tuple[float, float]] = deque(maxlen=MAX_PATH_POINTS)
         self._path_count = 0  # points ever added (the deque keeps the newest)
         self._events: deque[dict[str, Any]] = deque(maxlen=MAX_EVENTS)
+        self._results: dict[int, dict[str, Any]] = {}  # job number -> its row, in job order
         self._viewer_seen_s = -1e9
 
     def note_viewer(self) -> None:
@@ -147,6 +148,16 @@ class Telemetry:
         with self._lock:
             self._state.job = dict(job)
 
+    def publish_job_result(self, row: dict[str, Any]) -> None:
+        """Record a finished job's row (key "number"; a later row of that job replaces it)."""
+        with self._lock:
+            self._results[int(row["number"])] = dict(row)
+
+    def job_results(self) -> list[dict[str, Any]]:
+        """The finished jobs' rows, in job order."""
+        with self._lock:
+            return [dict(self._results[n]) for n in sorted(self._results)]
+
     def publish_remote_image(self, png: bytes) -> None:
         """Store the last remote-camera visualization (markers, rectified square, circle)."""
         with self._lock:
@@ -181,6 +192,7 @@ class Telemetry:
                 "sample_seq": self._sample_seq,
                 "samples": [[c.t_s, _finite(c.error), c.left, c.right] for c in samples],
                 "events": list(self._events)[-20:],
+                "jobs": [dict(self._results[n]) for n in sorted(self._results)],
             }
 
     def path(self, after: int = 0) -> tuple[int, list[tuple[float, float]]]:

@@ -70,6 +70,8 @@ class SimSession:
         # areas the human laid when asked (the dashboard's button), each awaiting its job
         self.requested_areas: dict[int, Any] = {}
         self.job_listeners: list[Callable[[int, int, Any], None]] = []  # (index, k, area)
+        # called with each finished job's report.json entry (the dashboard's results table)
+        self.report_listeners: list[Callable[[dict[str, Any]], None]] = []
         self.should_stop: Callable[[], bool] = lambda: False  # the operator's stop
         self._current_k: int | None = None  # the destination of the job under way
         self._true_path: list[tuple[float, float]] = []
@@ -138,6 +140,8 @@ class SimSession:
             human_k, area = chosen, self.requested_areas.pop(chosen)
         placed = self.arm.placed[placed_before:]
         report = self._report(result, human_k, area, placed[-1].placed_mm if placed else None)
+        for report_listener in self.report_listeners:
+            report_listener(report.as_json())
         if result.destination is not None and result.drop_point_mm is not None:
             self.served.add(result.destination)
         self.progress(f"job {index}: {_outcome_text(report)}")

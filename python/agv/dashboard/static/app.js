@@ -213,9 +213,32 @@ function showEvents(events) {
   }));
 }
 
+function showResults(rows) {
+  $("results-count").textContent = rows.length ? `(${rows.filter((r) => r.delivered).length} of ` +
+    `${rows.length} delivered)` : "(none finished yet)";
+  $("results").tBodies[0].replaceChildren(...rows.map((r) => {
+    const tr = document.createElement("tr");
+    tr.className = r.delivered ? "delivered" : "failed";
+    tr.dataset.job = String(r.number);
+    const point = r.drop_point_mm ? `(${r.drop_point_mm.map((c) => c.toFixed(1)).join(", ")})` : "-";
+    [r.number, r.destination ?? "-", point, num(r.placement_error_mm), num(r.job_time_s), r.outcome]
+      .forEach((v) => tr.append(Object.assign(document.createElement("td"), { textContent: String(v) })));
+    return tr;
+  }));
+}
+
+function badge(st) {
+  // the operator's command, but what the robot does: "pausing" until every motion is held
+  if (st.run_state === "paused" && !st.holding) return "pausing";
+  return st.run_state;
+}
+
 function showState(st) {
-  $("run-state").textContent = st.run_state;
-  $("run-state").dataset.state = st.run_state;
+  const shown = badge(st);
+  const failed = (st.jobs || []).some((r) => !r.delivered);
+  $("run-state").textContent = shown;
+  $("run-state").dataset.state = shown;
+  $("run-state").dataset.outcome = st.run_state === "finished" ? (failed ? "failed" : "delivered") : "";
   $("mission-state").textContent = st.mission_state;
   $("state-reason").textContent = st.state_reason;
   $("sim-time").textContent = st.sim_time_s.toFixed(1);
@@ -224,16 +247,23 @@ function showState(st) {
   const p = st.pose;
   $("pose").textContent = p ? `x ${p.x_mm.toFixed(1)} mm  y ${p.y_mm.toFixed(1)} mm  heading ` +
     `${(p.heading_rad * 180 / Math.PI).toFixed(1)} deg (${st.pose_source})` : "no pose yet";
-  $("btn-lay-area").disabled = !st.simulated || st.run_state === "stopped" || Boolean(st.finished);
-  $("btn-start").disabled = st.run_state === "running" || st.run_state === "stopped";
+  const over = st.run_state === "stopped" || st.run_state === "finished";
+  $("btn-lay-area").disabled = !st.simulated || over || Boolean(st.finished);
+  $("btn-start").disabled = st.run_state !== "waiting";
+  $("btn-start").hidden = st.run_state !== "waiting";
   $("btn-pause").disabled = st.run_state !== "running";
-  $("btn-stop").disabled = st.run_state === "stopped";
+  $("btn-resume").disabled = st.run_state !== "paused";
+  $("btn-resume").hidden = st.run_state === "waiting";
+  $("btn-stop").disabled = over;
   $("finished").hidden = !st.finished;
   $("finished").textContent = st.finished;
   document.body.dataset.runState = st.run_state;
+  document.body.dataset.badge = shown;
   document.body.dataset.missionState = st.mission_state;
+  document.body.dataset.jobsDone = String((st.jobs || []).length);
   showObservation(st);
   showJob(st.job || {});
+  showResults(st.jobs || []);
   showEvents(st.events);
   showTuning(st.tuning);
 }
@@ -294,6 +324,7 @@ function wire() {
   };
   $("btn-start").onclick = () => command("start");
   $("btn-pause").onclick = () => command("pause");
+  $("btn-resume").onclick = () => command("resume");
   $("btn-stop").onclick = () => command("stop");
   $("btn-lay-area").onclick = () => command("lay_area");
   document.querySelectorAll("#tuning input").forEach((input) => {
