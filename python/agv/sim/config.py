@@ -16,6 +16,34 @@ FRACTION = Range(0.0, 1.0)
 IMAGE_SIDE_PX = Range(1.0, 8192.0)
 ANGLE_RAD = Range(-math.pi, math.pi)
 
+@dataclass(frozen=True)
+class ConditionName:
+    """Empty, or the name of one of agv.sim.light_conditions' conditions."""
+
+    def accepts(self, value: object) -> bool:
+        """True for "" or a known condition's name."""
+        return value == "" or value in _condition_names()
+
+    def needs(self) -> str:
+        """The rule as an error message says it."""
+        return "empty or one of " + ", ".join(_condition_names())
+
+    def shown(self) -> str:
+        """The rule as the table prints it."""
+        return "empty or a name in `agv.sim.light_conditions`"
+
+    def probes(self) -> list[float]:
+        """No numeric probes."""
+        return []
+
+
+def _condition_names() -> list[str]:
+    """The named light conditions (imported here: that module builds on this one)."""
+    from agv.sim.light_conditions import CONDITIONS
+
+    return list(CONDITIONS)
+
+
 # The rule of every value of the simulated cell, by its key under `sim.` (tuples: each element)
 SIM_RULES: dict[str, Rule] = {
     "physics_dt_s": Range(0.0, 0.05, lo_open=True),
@@ -24,6 +52,7 @@ SIM_RULES: dict[str, Rule] = {
     "placement_error_mm": AT_LEAST_0,
     "object_size_mm": POSITIVE,
     "lights_mm": FINITE,
+    "light_condition": ConditionName(),
     "drive.top_speed_mm_s": POSITIVE,
     "drive.track_width_mm": POSITIVE,
     "drive.motor_time_constant_s": AT_LEAST_0,
