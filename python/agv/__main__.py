@@ -296,6 +296,8 @@ def start_live(config: AgvConfig, cell_map: Any, edge_url: str, options: Any) ->
 
 def finish_live(config: AgvConfig, outcome: object, out_dir: Path, live: Any) -> int:
     """finish(), then with a dashboard keep serving until Ctrl-C or the linger time."""
+    if live is not None:
+        live.jobs_over()  # from here on the page refuses commands, while the report is written
     code = finish(config, outcome, out_dir)
     if live is not None:
         live.finished(f"run over: exit code {code}")

@@ -389,6 +389,9 @@ def test_the_end_of_the_run_is_shown_and_refuses_later_commands(stopped: bool) -
         live.controls.command("stop")
     for n, delivered in ((1, True), (2, not stopped)):
         live.telemetry.publish_job_result({"number": n, "delivered": delivered})
+    live.jobs_over()  # the jobs are over, the report is being written: commands refused already
+    assert live.controls.run_state is RunState.FINISHED
+    assert live.telemetry.snapshot()["finished"].endswith("(writing the report)")
     live.finished("exit code 1" if stopped else "exit code 0")
     assert live.controls.run_state is RunState.FINISHED
     text = live.telemetry.snapshot()["finished"]

@@ -96,6 +96,7 @@ class LiveDashboard:
         self.server: DashboardServer | None = None
         self.publisher: LivePublisher | None = None
         self._laid = 0
+        self._stopped = False  # the operator's Stop ended the run
 
     def start(self) -> str:
         """Serve the page on 127.0.0.1; returns its address."""
@@ -145,17 +146,24 @@ class LiveDashboard:
         )
         return k
 
+    def jobs_over(self) -> None:
+        """The jobs are over (the report is still being written): refuse every later command
+        and say so on the page."""
+        if self.controls.run_state is not RunState.FINISHED:
+            self._stopped = self.controls.run_state is RunState.STOPPED
+            self.controls.finish()
+        self.telemetry.publish_wheels_stopped()
+        rows = self.telemetry.job_results()
+        self.telemetry.publish_finished(outcome_text(rows, self._stopped, "writing the report"))
+
     def finished(self, summary: str) -> None:
         """The run is over: say so on the page (how many jobs were delivered, whether the
         operator stopped it), refuse every later command, and let the drawings arrive."""
-        stopped = self.controls.run_state is RunState.STOPPED
-        self.controls.finish()
+        self.jobs_over()
         if self.publisher is not None:
             self.publisher.close()
-        self.telemetry.publish_wheels_stopped()
-        self.telemetry.publish_finished(
-            outcome_text(self.telemetry.job_results(), stopped, summary)
-        )
+        rows = self.telemetry.job_results()
+        self.telemetry.publish_finished(outcome_text(rows, self._stopped, summary))
 
     def linger(self) -> None:
         """Keep serving: for linger_s seconds, or until Ctrl-C when it is None."""
