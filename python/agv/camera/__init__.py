@@ -1,4 +1,5 @@
-"""The remote camera server: GET /capture (JPEG) and GET /healthz over sim, file or picamera2.
+"""The remote camera server: GET /capture (JPEG), GET /healthz and an index at GET / over sim,
+file or picamera2.
 
 Of agv it imports only the sim (its sim backend renders a SimWorld's remote camera).
 """

@@ -1,4 +1,4 @@
-"""`python -m agv.camera`: serve GET /capture and GET /healthz from sim, file or picamera2."""
+"""`python -m agv.camera`: GET /capture, GET /healthz and an index at / (sim, file, picamera2)."""
 
 from __future__ import annotations
 
