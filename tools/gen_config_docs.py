@@ -39,7 +39,7 @@ from agv.config import (
     config_rules,
     update_from_dict,
 )
-from agv.ranges import Rule
+from agv.ranges import Range, Rule  # noqa: F401 -- Range: the tests build rules with it
 from agv.ranges import leaves as all_leaves
 from edge.config import ENV_PREFIX, EdgeConfig
 
