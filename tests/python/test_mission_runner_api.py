@@ -72,9 +72,9 @@ def test_tune_sets_the_gains_and_the_cruise_speed_and_keeps_what_is_not_given() 
 @pytest.mark.parametrize(
     ("values", "message"),
     [
-        ({"kp": 5.5}, r"control\.kp=5\.5 is outside \[0\.0, 5\.0\]"),
+        ({"kp": 5.5}, r"control\.kp=5\.5 is outside \[0, 5\]"),
         ({"kp": 1.2, "cruise_speed_mm_s": 300.0}, r"control\.cruise_speed_mm_s=300\.0 is outside"),
-        ({"ki": math.nan}, r"control\.ki=nan is outside"),
+        ({"ki": math.nan}, r"control\.ki=nan must be a finite number in \[0, 2\]"),
     ],
 )
 def test_tune_refuses_a_value_outside_its_range_and_then_changes_nothing(
