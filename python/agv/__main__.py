@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import math
 import signal
 import sys
 from pathlib import Path
@@ -118,11 +119,15 @@ def dashboard_options(args: argparse.Namespace) -> Any:
         return None
     from agv.dashboard.live import DashboardOptions
 
-    if args.dashboard_speed < 0 or not 0 <= args.dashboard_port <= 65535:
-        raise ConfigError(
-            f"--dashboard-speed {args.dashboard_speed} must be >= 0 and --dashboard-port "
-            f"{args.dashboard_port} in 0..65535"
-        )
+    checks = (
+        ("--dashboard-port", args.dashboard_port, 0 <= args.dashboard_port <= 65535, "in 0..65535"),
+        ("--dashboard-speed", args.dashboard_speed, 0 <= args.dashboard_speed < math.inf, ">= 0"),
+        ("--dashboard-linger", args.dashboard_linger,
+         args.dashboard_linger is None or 0 <= args.dashboard_linger < math.inf, ">= 0 (seconds)"),
+    )  # fmt: skip
+    for option, value, ok, allowed in checks:
+        if not ok:
+            raise ConfigError(f"{option} {value}: must be {allowed}")
     return DashboardOptions(
         port=args.dashboard_port,
         start_at_once=args.dashboard_start,

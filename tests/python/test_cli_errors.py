@@ -61,6 +61,9 @@ def test_a_bad_set_value_names_the_key_the_value_and_the_rule(
         (["--out", "/proc/nope"], ["--out /proc/nope", "cannot write the report"]),
         (["--edge", "localhost:8080"], ["--edge localhost:8080", "http://HOST:PORT"]),
         (["--seed", "-1"], ["--seed -1", "run.seed=-1", ">= 0"]),
+        (["--dashboard", "--dashboard-port", "70000"], ["--dashboard-port 70000", "0..65535"]),
+        (["--dashboard", "--dashboard-speed", "nan"], ["--dashboard-speed nan", ">= 0"]),
+        (["--dashboard", "--dashboard-linger", "-5"], ["--dashboard-linger -5.0", ">= 0"]),
     ],
 )
 def test_a_bad_option_names_the_option(
@@ -196,3 +199,23 @@ def test_the_real_command_prints_one_line_and_exits_2() -> None:
         "agv: --set control.rate_hz=0: control.rate_hz=0.0 is outside [1, 1000]\n"
     )
     assert done.stdout == ""
+
+
+def test_an_external_edge_server_in_the_sim_is_noted(
+    edge_with_layout_280: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from agv.__main__ import check_named_edge
+    from agv.config import AgvConfig, apply_overrides
+
+    config = apply_overrides(AgvConfig(), [f"run.edge_url={edge_with_layout_280}"])
+    check_named_edge(config)  # the default map's layout: 280 mm, as the server's
+    out = capsys.readouterr().out
+    assert out == (
+        f"agv: note: the edge server at {edge_with_layout_280} photographs with its own camera, "
+        "not the simulated one: its answers are about the cell that camera sees\n"
+    )
+    silent = apply_overrides(config, ["run.edge_url=http://127.0.0.1:9"])  # nothing answers
+    check_named_edge(silent)
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("agv: note: the cell layout of the edge server at http://127.0.0.1:9")
+    assert "is not checked: it does not answer on /healthz now" in first
