@@ -4,6 +4,24 @@ from __future__ import annotations
 
 from typing import Any
 
+# the code of an error answered without an EdgeError: by Flask/werkzeug, or by the HTTP server in
+# front of the app (gunicorn, the development server) before the app runs. One table for all
+# three, so a status has one code whichever server answers it.
+HTTP_ERROR_CODES = {
+    400: "bad_request",
+    401: "unauthorized",
+    403: "forbidden",
+    404: "not_found",
+    405: "method_not_allowed",
+    413: "image_too_large",
+    414: "request_line_too_long",
+    415: "unsupported_media_type",
+    417: "expectation_failed",
+    431: "headers_too_large",
+    500: "internal_error",
+    501: "not_implemented",
+}
+
 
 class EdgeError(Exception):
     """Base of all edge-server errors: `code` (stable string) and HTTP `status`."""
@@ -30,6 +48,14 @@ class BadParameterError(EdgeError):
 
     code = "bad_parameter"
     status = 400
+
+
+class UnsupportedMediaTypeError(EdgeError):
+    """An upload whose Content-Type is not an image type the server takes (nor a multipart
+    form holding one, nor application/octet-stream)."""
+
+    code = "unsupported_media_type"
+    status = 415
 
 
 class UnknownDestinationError(EdgeError):

@@ -42,6 +42,7 @@ from agv.config import (
 from agv.ranges import Range, Rule  # noqa: F401 -- Range: the tests build rules with it
 from agv.ranges import leaves as all_leaves
 from edge.config import ENV_PREFIX, EdgeConfig
+from edge.config import RANGES as EDGE_RANGES
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 BEGIN = "<!-- BEGIN GENERATED: {name} (tools/gen_config_docs.py; do not edit by hand) -->"
@@ -282,7 +283,6 @@ EDGE_MEANINGS: dict[str, str] = {
     "max_query_bytes": "a longer query string is refused (414) before anything runs",
     "api_token": "shared token; when set, every route but `/healthz`, `/openapi.json` and the "
     "page's sign-in needs it; never shown or logged",
-    "extra": "free-form mapping (JSON in the variable); not read by the server",
 }
 
 
@@ -525,14 +525,14 @@ def robot_tables() -> str:
 
 def edge_table() -> str:
     """The table of the edge server's configuration, with each key's environment variable."""
-    (section,) = sections(EdgeConfig(), EDGE_MEANINGS, {})
+    (section,) = sections(EdgeConfig(), EDGE_MEANINGS, EDGE_RANGES)
     lines = [
-        "| key | environment variable | type | default | unit | meaning |",
-        "|---|---|---|---|---|---|",
+        "| key | environment variable | type | default | unit | checked | meaning |",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in section.rows:
         env = f"`{ENV_PREFIX}{row.key.upper()}`"
-        cells = (f"`{row.key}`", env, row.kind, row.default, row.unit, row.meaning)
+        cells = (f"`{row.key}`", env, row.kind, row.default, row.unit, row.checked, row.meaning)
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines)
 
@@ -540,7 +540,7 @@ def edge_table() -> str:
 def generated_blocks() -> dict[str, str]:
     """Each generated block's text by name; RuntimeError when a declared range is wrong."""
     problems = check_ranges(robot_defaults(), ROBOT_RANGES, load_robot_value)
-    problems += check_ranges(EdgeConfig(), {}, load_edge_value)
+    problems += check_ranges(EdgeConfig(), EDGE_RANGES, load_edge_value)
     for name, config, meanings in (
         ("MEANINGS", robot_defaults(), MEANINGS),
         ("EDGE_MEANINGS", EdgeConfig(), EDGE_MEANINGS),

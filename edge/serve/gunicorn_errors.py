@@ -14,18 +14,8 @@ import socket
 
 from gunicorn import util
 
+from edge.errors import HTTP_ERROR_CODES
 from edge.serve.request_id import new_request_id
-
-# gunicorn's status for each kind of refusal -> the stable error code the app would use
-ERROR_CODES = {
-    400: "bad_request",
-    403: "forbidden",
-    414: "request_line_too_long",
-    417: "expectation_failed",
-    431: "header_fields_too_large",
-    500: "internal_error",
-    501: "not_implemented",
-}
 
 
 def json_error_bytes(status: int, reason: str, message: str) -> bytes:
@@ -33,7 +23,7 @@ def json_error_bytes(status: int, reason: str, message: str) -> bytes:
     body = json.dumps(
         {
             "error": {
-                "code": ERROR_CODES.get(status, "http_error"),
+                "code": HTTP_ERROR_CODES.get(status, "http_error"),
                 "message": f"{reason}: {message}" if message else reason,
                 "request_id": new_request_id(),
             }

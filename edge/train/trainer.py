@@ -1,7 +1,8 @@
 """Training of the marker U-Net (`python -m edge.train`) from the master sample (the paper's
 recipe: random rectangles of random size and orientation, 256 x 256, 1024 train / 128 test) plus
 drawn markers, under wide photometric augmentation, on the normalised grey input the server
-feeds the model; writes the shipped weights file and a metrics JSON."""
+feeds the model; writes a weights file and a metrics JSON into a new run folder (out/edge-train/
+TIME/); shipping them is a copy to edge/unet_markers.pt and edge/unet_markers.json."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import argparse
 import json
 import sys
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 import cv2
@@ -53,7 +55,8 @@ def _centres(mask: np.ndarray, min_area_px: int) -> np.ndarray:
 
 
 def evaluate(model: MarkerUNet, x: torch.Tensor, y: torch.Tensor) -> dict[str, float]:
-    """Test IoU, marker recall and mean/max centre error (px) of whole markers."""
+    """Test IoU, marker recall and, when any marker was found, the mean/max centre error (px)
+    of the whole markers found (no stand-in value when none was)."""
     model.eval()
     with torch.inference_mode():
         pred = torch.cat([torch.sigmoid(model(x[i : i + 16])) for i in range(0, len(x), 16)])
@@ -69,13 +72,16 @@ def evaluate(model: MarkerUNet, x: torch.Tensor, y: torch.Tensor) -> dict[str, f
                 if d < 6:
                     found += 1
                     errors.append(d)
-    return {
+    metrics = {
         "test_iou": float(inter / max(union, 1)),
         "test_marker_recall": float(found / max(total, 1)),
         "test_markers": float(total),
-        "test_centre_error_px_mean": float(np.mean(errors)) if errors else -1.0,
-        "test_centre_error_px_max": float(np.max(errors)) if errors else -1.0,
+        "test_markers_found": float(found),
     }
+    if errors:
+        metrics["test_centre_error_px_mean"] = float(np.mean(errors))
+        metrics["test_centre_error_px_max"] = float(np.max(errors))
+    return metrics
 
 
 def _random_crops(x: torch.Tensor, y: torch.Tensor, crop: int, gen: torch.Generator):
@@ -145,31 +151,68 @@ def _train(args: argparse.Namespace) -> dict[str, float]:
     return metrics
 
 
+class _DefaultsShown(argparse.ArgumentDefaultsHelpFormatter):
+    """Each option's default in its help, unless the help already says it in words."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, []) or "default:" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
+def default_out(now: datetime | None = None) -> Path:
+    """A new run folder's weights file: out/edge-train/YYYYmmdd-HHMMSS/unet_markers.pt (never
+    the shipped model, which a trial run would otherwise overwrite)."""
+    stamp = (now or datetime.now(UTC)).strftime("%Y%m%d-%H%M%S")
+    return Path("out") / "edge-train" / stamp / WEIGHTS_PATH.name
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options of the training command."""
-    p = argparse.ArgumentParser(prog="python -m edge.train", description=__doc__)
-    p.add_argument("--out", default=str(WEIGHTS_PATH), help="weights file to write")
+    p = argparse.ArgumentParser(
+        prog="python -m edge.train",
+        description=__doc__,
+        formatter_class=_DefaultsShown,
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="weights file to write (default: out/edge-train/TIME/unet_markers.pt, a new run "
+        f"folder; the server loads {WEIGHTS_PATH.parent.name}/{WEIGHTS_PATH.name} or weights_path)",
+    )
     p.add_argument("--metrics", default=None, help="metrics JSON (default: OUT with .json)")
     p.add_argument("--train", type=int, default=1024, help="master crops for training")
     p.add_argument("--test", type=int, default=128, help="test samples (master and drawn each)")
     p.add_argument("--procedural", type=int, default=1024, help="drawn marker samples to add")
-    p.add_argument("--extra", action="append", default=[], help="folder of NAME.png/NAME_mask.png")
-    p.add_argument("--epochs", type=int, default=8)
-    p.add_argument("--batch", type=int, default=16)
+    p.add_argument(
+        "--extra",
+        action="append",
+        default=[],
+        help="folder of NAME.png/NAME_mask.png (repeatable; default: none)",
+    )
+    p.add_argument("--epochs", type=int, default=8, help="passes over the training set")
+    p.add_argument("--batch", type=int, default=16, help="samples per step")
     p.add_argument("--crop", type=int, default=96, help="training window (px) cut from 256")
-    p.add_argument("--lr", type=float, default=3e-3)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (one cycle)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the data and the training")
+    p.add_argument("--threads", type=int, default=2, help="torch threads")
     p.add_argument("--max-minutes", type=float, default=12.0, help="stop training after this")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    args.out = str(args.out or default_out())
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: train and write weights + metrics."""
     args = parse_args(argv)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     metrics = train(args)
     metrics_path = Path(args.metrics or Path(args.out).with_suffix(".json"))
     metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
     print(json.dumps(metrics, indent=2))
     print(f"wrote {args.out} and {metrics_path}", file=sys.stderr)
+    shipped = WEIGHTS_PATH.with_suffix(".json")
+    print(
+        f"to ship them: cp {args.out} {WEIGHTS_PATH}; cp {metrics_path} {shipped}", file=sys.stderr
+    )
     return 0

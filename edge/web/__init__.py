@@ -13,20 +13,31 @@ from typing import Any
 
 from flask import Flask
 
-from edge.config import EdgeConfig, load_config
+from edge.config import ConfigError, EdgeConfig, load_config
+from edge.errors import CameraUnreachableError
+from edge.serve.acquire import capture_url
 from edge.serve.service import EdgeService
+from edge.web.allow_list import check_allow_list
 
 CONFIG_FILE_NAME = "edge.yaml"
 
 
 def _edge_config(app: Flask, test_config: dict[str, Any] | None) -> EdgeConfig:
-    """Defaults <- instance/edge.yaml or $EDGE_CONFIG <- EDGE_* env <- test_config fields."""
-    path = os.environ.get("EDGE_CONFIG") or Path(app.instance_path) / CONFIG_FILE_NAME
+    """Defaults <- instance/edge.yaml or $EDGE_CONFIG <- EDGE_* env <- test_config fields
+    (ConfigError, a ValueError, naming the key, the value and what is allowed)."""
+    named = os.environ.get("EDGE_CONFIG")
+    if named and not Path(named).is_file():
+        raise ConfigError(f"EDGE_CONFIG={named!r}: no such file")
+    path = named or Path(app.instance_path) / CONFIG_FILE_NAME
     cfg = load_config(path if Path(path).is_file() else None)
-    if os.environ.get("EDGE_CONFIG") and not Path(path).is_file():
-        raise FileNotFoundError(f"EDGE_CONFIG names a missing file: {path}")
     fields = {k: v for k, v in (test_config or {}).items() if k.islower() and k != "model"}
-    return cfg.replace(**fields) if fields else cfg
+    cfg = cfg.replace_from(fields, "") if fields else cfg
+    check_allow_list(cfg.camera_allow_list)
+    try:
+        capture_url(cfg.camera_url)
+    except CameraUnreachableError as exc:
+        raise ConfigError(f"camera_url: {exc.message}") from None
+    return cfg
 
 
 def create_app(test_config: dict[str, Any] | None = None) -> Flask:
@@ -40,10 +51,11 @@ def create_app(test_config: dict[str, Any] | None = None) -> Flask:
     app.config.update({k: v for k, v in (test_config or {}).items() if k.isupper()})
     app.extensions["edge"] = EdgeService(cfg, (test_config or {}).get("model"))
 
-    from edge.web import delivery, errors, guard, health, legacy, requests_log, ui
+    from edge.web import delivery, errors, guard, health, legacy, refused, requests_log, ui
 
     errors.init_app(app)
     guard.init_app(app)
+    refused.init_app(app)
     app.register_blueprint(delivery.bp)
     app.register_blueprint(legacy.bp)
     app.register_blueprint(health.bp)

@@ -7,16 +7,17 @@ from typing import Any
 
 from flask import Blueprint, Response, jsonify, request
 
-from edge.errors import BadParameterError, ImageTooLargeError
+from edge.errors import BadParameterError
 from edge.serve.service import Outcome, log_image
 from edge.vision.pipeline import destinations_to_check
 from edge.vision.visualize import encode_png, render
-from edge.web.errors import request_id
-from edge.web.params import int_list, optional_int
+from edge.web.params import check_names, int_list, optional_int
+from edge.web.refused import run_logged
 from edge.web.service_access import service
+from edge.web.upload import upload_bytes
 
 bp = Blueprint("delivery", __name__, url_prefix="/v1")
-UPLOAD_TYPES = ("image/jpeg", "image/png")
+PARAMETERS = ("destination", "exclude")
 
 
 def delivery_json(outcome: Outcome) -> dict[str, Any]:
@@ -42,25 +43,22 @@ def delivery_json(outcome: Outcome) -> dict[str, Any]:
 def _run(endpoint: str) -> Outcome:
     """Parse the query, take the image (camera or body) and run the pipeline (raises the
     request's EdgeError, answered by the app's error handler)."""
+    check_names(request.args, PARAMETERS)
     destination = optional_int(request.args, "destination")
     exclude = int_list(request.args, "exclude")
     svc = service()
     destinations_to_check(svc.cfg, destination, exclude)  # 404 before any camera access
+    if destination is not None and destination in exclude:
+        raise BadParameterError(
+            f"destination={destination} is also in exclude={request.args['exclude']!r}: "
+            "ask for one destination, or exclude some, not both for the same one"
+        )
     if request.method == "POST":
-        kind = (request.mimetype or "").lower()
-        if kind not in UPLOAD_TYPES:
-            raise BadParameterError(f"Content-Type {kind!r} is not one of {list(UPLOAD_TYPES)}")
-        body = request.get_data(cache=False)
-        if not body:
-            raise BadParameterError("the request body is empty; send the image bytes")
-        if len(body) > svc.cfg.max_image_bytes:  # a chunked body, cut one byte past the bound
-            raise ImageTooLargeError(
-                f"upload of over {svc.cfg.max_image_bytes} bytes exceeds max_image_bytes"
-            )
+        body = upload_bytes(request, svc.cfg.max_image_bytes)
         source = lambda: body  # noqa: E731
     else:
         source = svc.camera_bytes()
-    return svc.run(source, destination, exclude, request_id(), endpoint)
+    return run_logged(svc, source, destination, exclude, endpoint)
 
 
 @bp.route("/delivery", methods=["GET", "POST"])

@@ -7,18 +7,10 @@ from typing import Any
 from flask import Flask, Response, g, jsonify, request
 from werkzeug.exceptions import HTTPException
 
-from edge.errors import EdgeError
+from edge.errors import HTTP_ERROR_CODES, EdgeError
 from edge.serve.request_id import new_request_id
-
-HTTP_CODES = {
-    400: "bad_request",
-    401: "unauthorized",
-    404: "not_found",
-    405: "method_not_allowed",
-    413: "image_too_large",
-    414: "query_too_long",
-    431: "headers_too_large",
-}
+from edge.web.service_access import service
+from edge.web.upload import too_large_message
 
 # the WSGI server's own request parser: it raises these while the app reads the body (a
 # malformed chunked encoding), after the app has started, so they reach the app as exceptions
@@ -55,8 +47,11 @@ def init_app(app: Flask) -> None:
 
     @app.errorhandler(HTTPException)
     def _http(exc: HTTPException) -> Response:
-        code = HTTP_CODES.get(exc.code or 500, "http_error")
-        response = error_response(exc.code or 500, code, exc.description or str(exc))
+        code = HTTP_ERROR_CODES.get(exc.code or 500, "http_error")
+        message = exc.description or str(exc)
+        if exc.code == 413:  # a declared Content-Length over the bound: name the bound
+            message = too_large_message(service().cfg.max_image_bytes)
+        response = error_response(exc.code or 500, code, message)
         for name, value in exc.get_headers():  # Allow of a 405 (RFC 9110), not the HTML type
             if name.lower() != "content-type":
                 response.headers[name] = value

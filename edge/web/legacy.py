@@ -21,13 +21,15 @@ from flask import Blueprint, Response, jsonify, request
 
 from edge.config import EdgeConfig
 from edge.errors import UnknownDestinationError
-from edge.serve.acquire import legacy_camera_url
 from edge.vision.droppoint import DropPoint
-from edge.web.errors import request_id
-from edge.web.params import required_int
+from edge.web.allow_list import allowed_camera_url
+from edge.web.params import check_names, required_int
+from edge.web.refused import run_logged
 from edge.web.service_access import service
 
 bp = Blueprint("legacy", __name__, url_prefix="/AI_Service")
+# what the original robot sends; cameraId chose among the original's cameras, and is ignored
+PARAMETERS = ("storageId", "cameraHostname", "cameraId")
 
 
 def destination_of_storage(storage_id: int, cfg: EdgeConfig) -> int:
@@ -59,16 +61,13 @@ def seed_answer(drop: DropPoint, confidence: float, cfg: EdgeConfig) -> dict[str
 def compute_delivery_information() -> Response:
     """{"xcoordinate", "ycoordinate", "radius-mm", "confidence"} for storageId=s, all in the
     original's frame, numbering and percent."""
+    check_names(request.args, PARAMETERS)
     svc = service()
     destination = destination_of_storage(required_int(request.args, "storageId"), svc.cfg)
     hostname = request.args.get("cameraHostname", "")
-    url = legacy_camera_url(hostname, svc.cfg) if hostname else None  # raises before any fetch
-    outcome = svc.run(
-        svc.camera_bytes(url),
-        destination,
-        (),
-        request_id(),
-        "/AI_Service/compute_deliveryInformation",
+    url = allowed_camera_url(hostname, svc.cfg) if hostname else None  # raises before a fetch
+    outcome = run_logged(
+        svc, svc.camera_bytes(url), destination, (), "/AI_Service/compute_deliveryInformation"
     )
     chosen = outcome.result.chosen
     return jsonify(seed_answer(chosen.drop, chosen.confidence, svc.cfg))

@@ -213,11 +213,25 @@ _EXCLUDE["schema"]["pattern"] = INT_LIST_PATTERN
 _DESTINATION = _query("destination", "only this destination (1..4)", kind="integer", example=2)
 _DEST_PARAMS = [_DESTINATION, _EXCLUDE]
 _PNG = {"200": {"description": "PNG drawing", "content": {"image/png": {}}}}
+_BINARY = {"schema": {"type": "string", "format": "binary", "minLength": 1}}
 _UPLOAD = {
     "required": True,
+    "description": "a JPEG or PNG photo: the body (also as image/jpg or image/pjpeg; the type "
+    "only says an image, the bytes say which), or the one file of a multipart form "
+    "(curl -F image=@photo.jpg); another type is 415 unsupported_media_type",
     "content": {
-        "image/jpeg": {"schema": {"type": "string", "format": "binary"}},
-        "image/png": {"schema": {"type": "string", "format": "binary"}},
+        "image/jpeg": _BINARY,
+        "image/png": _BINARY,
+        "application/octet-stream": _BINARY,
+        "multipart/form-data": {
+            "schema": {
+                "type": "object",
+                "required": ["image"],
+                "properties": {"image": {"type": "string", "format": "binary"}},
+                "additionalProperties": False,
+            },
+            "encoding": {"image": {"contentType": "image/jpeg, image/png"}},
+        },
     },
 }
 _ALL_ERRORS = (400, 401, 404, 413, 414, 422, 502, 504)
@@ -243,12 +257,16 @@ _SECURITY: list[dict[str, list[str]]] = [{"bearerToken": []}, {"apiTokenHeader":
 
 
 _DESCRIPTION = """Every error is JSON {"error": {"code", "message", "request_id"}}:
-400 bad_parameter / camera_not_allowed; 401 unauthorized (the shared token is set and the
-request lacks it); 404 unknown_destination / unknown_request / not_found; 405
-method_not_allowed (with Allow); 413 image_too_large (an upload over max_image_bytes, or an
-image whose header says more than max_image_pixels); 414 query_too_long (over max_query_bytes);
-422 image_undecodable (not a JPEG/PNG, truncated) / markers_not_found / orientation_unknown
-(the photo does not show which marker row the tape paths reach, and paths_side is auto) /
+400 bad_parameter (also an unknown or repeated query parameter, a destination that is also
+excluded, an empty upload, a form without exactly one file) / camera_not_allowed (a
+cameraHostname not on camera_allow_list, EDGE_CAMERA_ALLOW_LIST); 401 unauthorized (the
+shared token is set and the request lacks it); 404 unknown_destination / unknown_request /
+not_found; 405 method_not_allowed (with Allow); 413 image_too_large (an upload over
+max_image_bytes, or an image whose header says more than max_image_pixels); 414 query_too_long
+(over max_query_bytes); 415 unsupported_media_type (an upload whose Content-Type is not an
+image type); 422 image_undecodable (not a JPEG/PNG, truncated) / markers_not_found /
+orientation_unknown (the photo does not show which marker row the tape paths reach, and
+paths_side is auto) /
 no_drop_area / area_too_small / low_confidence (every area that fits the object has a
 confidence below min_confidence: the body adds threshold, confidence, destination, reasons and
 candidates); 502 camera_unreachable / camera_incomplete / camera_not_an_image /
@@ -266,9 +284,17 @@ def openapi_document() -> dict[str, Any]:
         "summary": "Delivery information for an uploaded image",
         "parameters": _DEST_PARAMS,
         "requestBody": _UPLOAD,
-        "responses": {**_json("Delivery"), **_errors(400, 401, 404, 413, 414, 422)},
+        "responses": {**_json("Delivery"), **_errors(400, 401, 404, 413, 414, 415, 422)},
     }
-    vis = {"parameters": _DEST_PARAMS, "responses": {**_PNG, **_errors(*_ALL_ERRORS)}}
+    vis: dict[str, Any] = {
+        "parameters": _DEST_PARAMS,
+        "responses": {**_PNG, **_errors(*_ALL_ERRORS)},
+    }
+    vis_post: dict[str, Any] = {
+        **vis,
+        "requestBody": _UPLOAD,
+        "responses": {**_PNG, **_errors(*_ALL_ERRORS, 415)},
+    }
     legacy = {
         "summary": "The original demo's endpoint",
         "description": _LEGACY_DESCRIPTION,
@@ -280,7 +306,11 @@ def openapi_document() -> dict[str, Any]:
                 kind="integer",
                 example=3,
             ),
-            _query("cameraHostname", "camera host[:port]; must be on the allow-list"),
+            _query(
+                "cameraHostname",
+                "camera host[:port] or http(s)://host[:port]; must name an entry of "
+                "camera_allow_list (EDGE_CAMERA_ALLOW_LIST), compared without resolving names",
+            ),
             _query("cameraId", "ignored (kept for the original client)"),
         ],
         "responses": {**_json("Legacy"), **_errors(*_ALL_ERRORS)},
@@ -294,7 +324,7 @@ def openapi_document() -> dict[str, Any]:
         },
         "paths": {
             "/v1/delivery": {"get": delivery_get, "post": delivery_post},
-            "/v1/delivery/visualization": {"get": vis, "post": {**vis, "requestBody": _UPLOAD}},
+            "/v1/delivery/visualization": {"get": vis, "post": vis_post},
             "/AI_Service/compute_deliveryInformation": {"get": legacy},
             "/v1/requests": {
                 "get": {

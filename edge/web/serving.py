@@ -9,8 +9,8 @@ from http import HTTPStatus
 
 from werkzeug.serving import WSGIRequestHandler
 
+from edge.errors import HTTP_ERROR_CODES
 from edge.serve.request_id import new_request_id
-from edge.web.errors import HTTP_CODES
 
 
 class JsonErrorRequestHandler(WSGIRequestHandler):
@@ -25,7 +25,7 @@ class JsonErrorRequestHandler(WSGIRequestHandler):
         self.send_header("Connection", "close")
         body = b""
         if code >= 200 and code not in (HTTPStatus.NO_CONTENT, HTTPStatus.NOT_MODIFIED):
-            error = {"code": HTTP_CODES.get(code, "http_error"), "message": text}
+            error = {"code": HTTP_ERROR_CODES.get(code, "http_error"), "message": text}
             body = json.dumps({"error": {**error, "request_id": new_request_id()}}).encode()
             self.send_header("Content-Type", "application/json")
             self.send_header("Content-Length", str(len(body)))

@@ -158,7 +158,9 @@ def test_legacy_parameter_errors(client: FlaskClient) -> None:
 
 def test_upload_errors(client: FlaskClient) -> None:
     assert_error(
-        client.post("/v1/delivery", data=b"xx", content_type="text/plain"), 400, "bad_parameter"
+        client.post("/v1/delivery", data=b"xx", content_type="text/plain"),
+        415,
+        "unsupported_media_type",
     )
     assert_error(
         client.post("/v1/delivery", data=b"", content_type="image/jpeg"), 400, "bad_parameter"

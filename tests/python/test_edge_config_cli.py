@@ -118,8 +118,9 @@ def test_training_command_writes_loadable_weights_and_metrics(tmp_path: Path) ->
     metrics = train(args)
     assert out.is_file() and out.stat().st_size < 5_000_000
     model = load_model(out)
-    assert {"master_test_iou", "master_test_centre_error_px_mean", "drawn_test_iou"} <= set(metrics)
+    assert {"master_test_iou", "master_test_markers_found", "drawn_test_iou"} <= set(metrics)
     assert 0.0 <= metrics["master_test_iou"] <= 1.0
+    assert all(v >= 0.0 for v in metrics.values())  # no -1.0 standing in for "none found"
     assert model.stride == 8
 
 

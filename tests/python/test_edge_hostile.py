@@ -190,7 +190,7 @@ def test_query_string_at_the_bound_is_served(client: FlaskClient) -> None:
 def test_request_line_past_the_http_server_limit_is_json_too(edge: str) -> None:
     """Over 64 KiB http.server refuses the line itself, before the app: still a JSON error."""
     response = requests.get(f"{edge}/v1/delivery?x={'a' * (70 << 10)}", timeout=10)
-    check_http(response, 414, "query_too_long")
+    check_http(response, 414, "request_line_too_long")  # gunicorn's code for the same refusal
 
 
 def test_garbage_request_line_is_a_json_400(edge: str) -> None:
@@ -257,10 +257,20 @@ def test_non_image_body_is_422_naming_what_it_got(
     assert named in check(response, 422, "image_undecodable")
 
 
-@pytest.mark.parametrize("content_type", ["multipart/form-data", "text/plain", "application/json"])
-def test_upload_of_another_content_type_is_400(client: FlaskClient, content_type: str) -> None:
+@pytest.mark.parametrize(
+    "content_type", ["text/plain", "application/json", "application/x-www-form-urlencoded"]
+)
+def test_upload_of_a_type_that_is_not_an_image_is_415(
+    client: FlaskClient, content_type: str
+) -> None:
     response = client.post("/v1/delivery", data=b"x" * 100, content_type=content_type)
-    check(response, 400, "bad_parameter")
+    message = check(response, 415, "unsupported_media_type")
+    assert content_type in message and "curl -F image=@photo.jpg" in message
+
+
+def test_multipart_form_without_a_boundary_or_a_file_is_400(client: FlaskClient) -> None:
+    response = client.post("/v1/delivery", data=b"x" * 100, content_type="multipart/form-data")
+    assert "exactly one file field" in check(response, 400, "bad_parameter")
 
 
 @pytest.mark.parametrize("ext", [".jpg", ".png"])
@@ -504,7 +514,6 @@ def _allowed_lookalikes(allowed: str) -> list[str]:
     return [
         f"{allowed} ",
         f" {allowed}",
-        f"{allowed}/",
         f"http://{allowed}/capture?x=1",
         f"{host}.:{port}",  # trailing-dot spelling
         f"localhost:{port}",
@@ -566,7 +575,8 @@ def test_legacy_hostname_not_allowed_is_never_fetched(
                 assert response.status_code == 200  # no cameraHostname: the configured camera
                 continue
             message = check(response, 400, "camera_not_allowed")
-            assert allowed in message  # it names the allow-list ...
+            assert "camera_allow_list" in message  # the key, not the entries:
+            assert allowed not in message.replace(name, "")
         accepted = []
         for t in (trap, trap6):
             with contextlib.suppress(TimeoutError):
@@ -582,7 +592,8 @@ def test_legacy_hostname_spellings_beyond_the_first_list_are_refused_unconnected
 ) -> None:
     """More spellings: the allowed entry percent-encoded or with a tab, an IPv6 zone id,
     IPv4-compatible and NAT64 forms of loopback, names that resolve to loopback, other schemes
-    and a port past 65535. The allow-list is an exact match: 400, and not even a lookup."""
+    and a port past 65535. The allow-list compares normal forms without resolving anything:
+    400, and not even a lookup."""
     allowed = camera_host(camera)
     host, port = allowed.split(":")
     lookups: list[Any] = []
@@ -623,9 +634,9 @@ def test_legacy_allowed_hostname_is_fetched(client: FlaskClient, camera: FaultyC
     assert camera.hits["good"] == before + 1
 
 
-def test_legacy_refusal_does_not_show_the_allow_lists_credentials(camera: FaultyCamera) -> None:
-    """The refusal names the allow-list; an entry with camera credentials is shown without
-    them (before: "user:pw@host" was sent to any client that asked for another host)."""
+def test_legacy_refusal_names_the_key_not_the_entries(camera: FaultyCamera) -> None:
+    """The refusal names the allow-list's key and variable, and none of its entries (before:
+    the whole list went to any client that asked for another host)."""
     app = create_app(
         {
             "model": shared_model(),
@@ -634,8 +645,9 @@ def test_legacy_refusal_does_not_show_the_allow_lists_credentials(camera: Faulty
         }
     )
     message = check(legacy(app.test_client(), "evil:80"), 400, "camera_not_allowed")
-    assert "pw-9f2e" not in message and "cam:" not in message, message
-    assert "***@10.9.9.9:8000" in message and camera_host(camera) in message
+    assert "pw-9f2e" not in message and "10.9.9.9" not in message, message
+    assert camera_host(camera) not in message
+    assert "camera_allow_list" in message and "EDGE_CAMERA_ALLOW_LIST" in message
 
 
 # ---------------------------------------------------------------- and afterwards

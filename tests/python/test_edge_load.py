@@ -92,7 +92,7 @@ def test_too_many_header_fields_and_a_bad_method_are_json_errors(edge_server: Se
         edge_server.url, f"GET /healthz HTTP/1.1\r\nHost: x\r\n{headers}\r\n".encode()
     )
     assert (status, content_type) == (431, "application/json")
-    assert body["error"]["code"] == "header_fields_too_large"
+    assert body["error"]["code"] == "headers_too_large"  # the development server's code too
     status, content_type, body = raw_exchange(
         edge_server.url, b"G\x01T /healthz HTTP/1.1\r\nHost: x\r\n\r\n"
     )

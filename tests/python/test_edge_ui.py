@@ -54,7 +54,8 @@ def test_the_page_shows_the_configuration(client: FlaskClient) -> None:
 
 
 def test_the_page_escapes_configured_values() -> None:
-    html = make_app(camera_allow_list=["<script>x</script>"]).test_client().get("/ui/").text
+    app = make_app(camera_url="http://cam:8000/<script>x</script>")
+    html = app.test_client().get("/ui/").text
     assert "<script>x</script>" not in html
     assert "&lt;script&gt;x&lt;/script&gt;" in html
 

@@ -97,8 +97,10 @@ function detailRows(r) {
   const rows = [
     ["request", r.request_id], ["time", r.time], ["endpoint", r.endpoint],
     ["served by", r.worker_pid === undefined ? "–" : `process ${r.worker_pid}`],
-    ["asked", `destination ${q.destination ?? "any"}` +
-      (q.exclude && q.exclude.length ? `, exclude ${q.exclude.join(",")}` : "")],
+    ["asked", r.query_string !== undefined  // refused before the computation: as sent
+      ? `${r.method} ${r.endpoint}${r.query_string ? "?" + r.query_string : ""} → ${r.status}`
+      : `destination ${q.destination ?? "any"}` +
+        (q.exclude && q.exclude.length ? `, exclude ${q.exclude.join(",")}` : "")],
     ["destination", r.destination === null ? "–" : `D${r.destination}`],
     ["drop point", drop ? `x ${num(drop.x, 2)} mm, y ${num(drop.y, 2)} mm` : "–"],
     ["radius", r.radius_mm === null ? "–" : `${num(r.radius_mm, 2)} mm`],
