@@ -44,7 +44,8 @@ add_library(agv_core STATIC
 )
 target_include_directories(agv_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
 target_link_libraries(agv_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen)
-target_compile_options(agv_core PRIVATE -Wall -Wextra -O3)
+# No fused multiply-add contraction (GCC's default on aarch64): the same results on every machine.
+target_compile_options(agv_core PRIVATE -Wall -Wextra -O3 -ffp-contract=off)
 target_compile_definitions(agv_core PRIVATE AGV_VERSION="${AGV_VERSION}")
 
 if(AGV_BUILD_PYTHON AND DEFINED SKBUILD)
@@ -66,6 +67,7 @@ if(AGV_BUILD_TESTS)
   add_executable(agv_core_tests
     tests/cpp/test_line_pipeline.cpp
     tests/cpp/test_line_code_path.cpp
+    tests/cpp/test_line_digest.cpp
     tests/cpp/test_pid.cpp
     tests/cpp/test_arm_kinematics.cpp
     tests/cpp/test_version.cpp
