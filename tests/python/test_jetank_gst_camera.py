@@ -4,6 +4,8 @@ numpy, errors from the bus) is the one the robot runs."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 
 import cv2
@@ -142,3 +144,27 @@ def test_opencv_build_information_is_read_for_gstreamer(line: str, has: bool) ->
 def test_opencv_with_gstreamer_reads_through_videocapture() -> None:
     with pytest.raises(HardwareError, match="onboard camera did not open"):
         open_camera(GstCameraConfig(), build_information="    GStreamer:   YES (1.20.3)\n")
+
+
+# Before: GStreamer's libunwind took over _Unwind_Resume for C++ modules imported later, so the
+# report's figures (matplotlib's ft2font raising its first C++ exception) aborted the robot run.
+UNWINDER_CHILD = """
+import agv._core
+from agv.hardware.jetank.gst import APPSINK, GstPipelineCamera
+camera = GstPipelineCamera("videotestsrc num-buffers=5 ! videoconvert ! video/x-raw,format=BGR ! "
+                           + APPSINK)
+camera.read()
+camera.close()
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot
+print("figures can be drawn")
+"""
+
+
+def test_cxx_exceptions_of_modules_imported_after_gstreamer_still_unwind() -> None:
+    done = subprocess.run(  # without the fix it aborted in 7 runs out of 7
+        [sys.executable, "-c", UNWINDER_CHILD], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "figures can be drawn"

@@ -9,6 +9,8 @@ bus (a source that cannot open, a camera that stops) become HardwareError with G
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import time
 from collections.abc import Callable
 from typing import Any
@@ -23,6 +25,7 @@ APPSINK = f"appsink name={SINK_NAME} max-buffers=1 drop=true sync=false"
 
 def import_gst() -> Any:
     """GStreamer's Python binding (gi.repository.Gst), initialised; HardwareError without it."""
+    keep_gcc_unwinder()
     try:
         import gi
 
@@ -36,6 +39,17 @@ def import_gst() -> Any:
     if not Gst.is_initialized():
         Gst.init(None)
     return Gst
+
+
+def keep_gcc_unwinder() -> None:
+    """Make libgcc_s's C++ unwinder global before GStreamer loads libunwind.
+
+    libgstreamer links libunwind.so.8, whose _Unwind_* functions then bind in C++ extension
+    modules imported afterwards (matplotlib's ft2font at the report's figures) while libstdc++
+    throws with libgcc_s's: their first exception aborts the process. Loading libgcc_s with
+    RTLD_GLOBAL first keeps those symbols bound to it."""
+    with contextlib.suppress(OSError):  # no GNU runtime (e.g. musl): nothing to keep
+        ctypes.CDLL("libgcc_s.so.1", mode=ctypes.RTLD_GLOBAL)
 
 
 class GstPipelineCamera:
@@ -111,21 +125,18 @@ class GstPipelineCamera:
 
 
 def bgr_from_sample(gst: Any, sample: Any) -> tuple[np.ndarray, int | None]:
-    """A sample's BGR image as a (height, width, 3) uint8 array (rows unpadded) and its PTS."""
+    """A sample's BGR image as its own (height, width, 3) uint8 array and the buffer's PTS.
+
+    The bytes are copied out of the buffer (extract_dup): an array over mapped memory would
+    outlive the mapping once the buffer goes back to GStreamer's pool."""
     structure = sample.get_caps().get_structure(0)
     width, height = structure.get_value("width"), structure.get_value("height")
     if structure.get_value("format") != "BGR":
         raise HardwareError(f"camera caps {structure.to_string()} are not BGR")
     buffer = sample.get_buffer()
-    ok, mapped = buffer.map(gst.MapFlags.READ)
-    if not ok:
-        raise HardwareError("camera buffer could not be mapped for reading")
-    try:
-        data = np.frombuffer(mapped.data, dtype=np.uint8)
-        stride = data.size // height  # packed RGB rows are padded to 4 bytes
-        rows = data[: stride * height].reshape(height, stride)
-        image = np.ascontiguousarray(rows[:, : width * 3].reshape(height, width, 3))
-    finally:
-        buffer.unmap(mapped)
+    data = np.frombuffer(buffer.extract_dup(0, buffer.get_size()), dtype=np.uint8)
+    stride = data.size // height  # packed RGB rows are padded to 4 bytes
+    rows = data[: stride * height].reshape(height, stride)
+    image = rows[:, : width * 3].reshape(height, width, 3).copy()
     pts = buffer.pts
     return image, (None if pts == gst.CLOCK_TIME_NONE else int(pts))
