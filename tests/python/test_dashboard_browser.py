@@ -302,7 +302,9 @@ def test_stop_stops_the_robot(dashboard: Dashboard, live_run: LiveRun) -> None:
     page.screenshot(path=str(ARTIFACTS / "dashboard-running.png"))
     dashboard.wait_for("the wheels to turn", lambda s: s["wheels"]["left"] != 0)
     page.click("#btn-stop")
-    page.wait_for_selector("body[data-run-state='stopped']", timeout=WAIT_MS)
+    # stopped, and at once finished: the stopped job was the run's last
+    stopped_or_over = "body[data-run-state='stopped'], body[data-run-state='finished']"
+    page.wait_for_selector(stopped_or_over, timeout=WAIT_MS)
     stopped = dashboard.wait_for("the mission to abort", lambda s: s["mission_state"] == "aborted")
     assert "stopped by the operator" in stopped["state_reason"]
     assert stopped["wheels"] == {"left": 0, "right": 0}
