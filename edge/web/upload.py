@@ -43,13 +43,17 @@ def upload_bytes(request: Request, max_image_bytes: int) -> bytes:
 def _form_file(request: Request) -> bytes:
     """The bytes of the form's one file field."""
     files = [(name, f) for name in request.files for f in request.files.getlist(name)]
-    if len(files) != 1:
-        names = ", ".join(repr(n[:40]) for n, _ in files[:5]) or "none"
-        raise BadParameterError(
-            f"a multipart upload holds exactly one file field, this one {len(files)} ({names}); "
-            "e.g. curl -F image=@photo.jpg"
-        )
-    return files[0][1].read()
+    try:
+        if len(files) != 1:
+            names = ", ".join(repr(n[:40]) for n, _ in files[:5]) or "none"
+            raise BadParameterError(
+                f"a multipart upload holds exactly one file field, this one {len(files)} "
+                f"({names}); e.g. curl -F image=@photo.jpg"
+            )
+        return files[0][1].read()
+    finally:  # a large part is spooled to a temporary file: closed now, not at collection
+        for _, f in files:
+            f.close()
 
 
 def too_large_message(max_image_bytes: int) -> str:

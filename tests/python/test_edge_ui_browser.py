@@ -193,5 +193,15 @@ def test_a_refused_request_says_why(page: PageAndErrors) -> None:
     assert p.inner_text("#try-result") == (
         "bad_parameter: exclude='1,x' is not a comma-separated list of integers"
     )
-    assert len(_rows(p)) == 5  # refused before it ran: not in the log
+    _wait_rows(p, 6)  # refused before it ran, and listed: an operator sees the refusal
+    newest = _rows(p)[0]
+    assert newest[2] == "–" and newest[6] == "bad_parameter"
+    p.click(f"#requests tbody tr[data-id='{newest[1]}']")
+    p.wait_for_function(
+        "document.getElementById('details').innerText.includes('→ 400')", timeout=WAIT_MS
+    )
+    details = p.inner_text("#details")
+    assert "GET /v1/delivery?exclude=1%2Cx → 400" in details
+    assert "exclude='1,x' is not a comma-separated list of integers" in details
+    assert p.is_hidden("#view")  # no image: no drawing
     assert [e for e in errors if "status of 400" not in e] == []  # Chromium logs the 400 itself
