@@ -78,6 +78,7 @@ def test_the_image_types_aliases_and_no_type_are_taken(
 
 def test_the_bytes_decide_not_the_declared_type(client: FlaskClient, scene_jpeg: bytes) -> None:
     image = cv2.imdecode(np.frombuffer(scene_jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert image is not None
     png = cv2.imencode(".png", image)[1].tobytes()
     response = client.post("/v1/delivery", data=png, content_type="image/jpeg")
     assert response.status_code == 200, response.get_data(as_text=True)
