@@ -124,7 +124,8 @@ def test_opencv_from_pypi_has_no_gstreamer_so_the_camera_reads_through_pygobject
 
 
 def test_the_csi_pipeline_off_a_jetson_names_the_missing_source() -> None:
-    with pytest.raises(HardwareError, match=r'no element "nvarguscamerasrc".*JETANK\?'):
+    missing = r'^GStreamer has no element "nvarguscamerasrc" .*JETANK\'s Jetson\?$'
+    with pytest.raises(HardwareError, match=missing):
         open_camera(GstCameraConfig(), build_information="  GStreamer:   NO\n")
 
 

@@ -36,6 +36,7 @@ LAYER_TABLE = """
     agv.hardware         arm
     agv.hardware.sim     agv.hardware agv.map agv.sim
     agv.hardware.jetank  agv.hardware agv.config arm
+    agv.hardware.check   agv.hardware agv.hardware.jetank agv.config arm
     agv.runtime          agv.hardware
     agv.mission          agv.map agv.config agv.edge_client agv.hardware agv.runtime
                          agv.control agv.vision arm

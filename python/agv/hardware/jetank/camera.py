@@ -65,7 +65,8 @@ def open_camera(
         if 'no element "nvarguscamerasrc"' not in str(error):
             raise
         raise HardwareError(
-            f"{error} (nvarguscamerasrc is JetPack's CSI camera source: is this the JETANK?)"
+            'GStreamer has no element "nvarguscamerasrc" (JetPack\'s CSI camera source): '
+            "is this the JETANK's Jetson?"
         ) from None
     return camera, f"camera: {source}, read by PyGObject (this OpenCV has no GStreamer)"
 
