@@ -50,10 +50,28 @@ def gate_fit(
     min_kept: int = 6,
 ) -> GatedFit:
     """Drop markers (rows of markers_px where kept) one at a time, worst leave-one-out residual
-    first, while it exceeds the gate; lens fitted from min_lens markers, else a homography."""
+    first, while it exceeds the gate; lens fitted from min_lens markers, else a homography. With
+    the lens, the elimination starts from the robust fit's inliers; when that fit loses more
+    than one marker (a wrong one at the end of a row can drag it into a bent consensus), it
+    starts from all of them too, and the clean fit (every kept marker within the gate) that
+    keeps the most markers wins."""
+    fits = [_eliminate(layout_mm, markers_px, kept, size, spacing_px, min_lens, min_kept)]
     if kept.sum() >= min_lens:
         gate_px = max(LENS_GATE_MIN_PX, LENS_GATE_SPACINGS * spacing_px)
-        kept = _robust_inliers(layout_mm, markers_px, kept, size, gate_px)
+        robust = _robust_inliers(layout_mm, markers_px, kept, size, gate_px)
+        if robust.sum() >= kept.sum() - 1:
+            fits = []  # the robust fit lost at most one marker: no need to start from all
+        fits.append(_eliminate(layout_mm, markers_px, robust, size, spacing_px, min_lens, min_kept))
+    # the last fit (from the robust inliers) wins a tie, as it did alone
+    best = max(range(len(fits)), key=lambda i: (fits[i][1], int(fits[i][0].kept.sum()), i))
+    return fits[best][0]
+
+
+def _eliminate(
+    layout_mm, markers_px, kept: np.ndarray, size, spacing_px: float, min_lens: int, min_kept: int
+) -> tuple[GatedFit, bool]:
+    """Backward elimination from kept: the fit, and whether every kept marker is within the
+    gate (not stopped at min_kept)."""
     kept = kept.copy()
     while True:
         idx = np.nonzero(kept)[0]
@@ -62,7 +80,7 @@ def gate_fit(
         worst = int(np.argmax(np.where(_removable(kept, idx), loo, -np.inf)))
         if loo[worst] <= gate or len(idx) <= min_kept:
             rms = float(np.sqrt(np.mean(err**2)))
-            return GatedFit(kept, lens, h, rms, gate)
+            return GatedFit(kept, lens, h, rms, gate), bool(loo[worst] <= gate)
         kept[idx[worst]] = False
 
 

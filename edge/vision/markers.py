@@ -24,7 +24,7 @@ from edge.vision.lens import Lens, fit_lens
 from edge.vision.model import MarkerUNet
 from edge.vision.normalise import normalise_gray, reduced_gray
 from edge.vision.quadrant import quadrant_candidates
-from edge.vision.saddle import asymmetry_in_window, refine_in_window
+from edge.vision.saddle import asymmetry_in_window, corner_in_window, refine_in_window
 
 MIN_SADDLE_SCORE = 0.15
 MIN_SNAP_SCORE = 0.6  # a clear cross-hair's saddle score (real ones ~1)
@@ -224,15 +224,19 @@ def _merge(first: list[Candidate], more: list[Candidate], radius_px: float) -> l
 
 def _look_again(search, model, markers, found, gated: GatedFit, radius_px: float) -> np.ndarray:
     """Each marker not found (or rejected), in the image where the layout puts it: found at the
-    saddle there if it is clear and agrees with the layout within the gate, or faint (partly
-    covered) and the U-Net sees a marker there; otherwise placed by the layout and not found
-    (recovered). Returns which markers were found faint (their saddles sit off centre)."""
+    saddle there if it is clear and agrees with the layout within the gate; found faint (partly
+    covered) if the U-Net sees a marker there and a saddle that is not clear lies within the
+    gate, or, when enough clear markers make the layout sure, the quadrants meet within the gate
+    (a cover can hide most of the saddle's ring and pull its symmetric centre away); otherwise
+    placed by the layout and not found (recovered). Returns which markers were found faint
+    (their saddles sit off centre)."""
     cfg = search.cfg
     w, h = search.size
     layout = layout_mm(cfg.marker_columns, cfg.marker_spacing_mm)
     predicted = gated.predicted_px(layout)
     inside = (predicted >= 0).all(axis=1) & (predicted[:, 0] < w) & (predicted[:, 1] < h)
     faint = np.zeros(len(found), bool)
+    sure = int(found.sum()) >= cfg.min_markers_distortion  # _settle_faint will place them
     for m in np.nonzero(~found & inside)[0]:
         u, v = predicted[m]
         markers[m] = (u, v)
@@ -240,12 +244,17 @@ def _look_again(search, model, markers, found, gated: GatedFit, radius_px: float
         if len(taken) and np.hypot(*(taken - (u, v)).T).min() < 2 * radius_px:
             continue  # another marker is there: the fit cannot be right about this one
         saddle = refine_in_window(search.image, u, v, radius_px)
-        if saddle is None or np.hypot(saddle[0] - u, saddle[1] - v) > gated.gate_px:
-            continue
-        if _is_clear(search.image, saddle, radius_px):
-            markers[m], found[m] = saddle[:2], True
-        elif saddle[2] >= MIN_SADDLE_SCORE:
+        clear = saddle is not None and _is_clear(search.image, saddle, radius_px)
+        off_px = np.inf if saddle is None else np.hypot(saddle[0] - u, saddle[1] - v)
+        if clear and saddle is not None:  # a clear one off the layout is a wrong one
+            if off_px <= gated.gate_px:
+                markers[m], found[m] = saddle[:2], True
+        elif saddle is not None and off_px <= gated.gate_px and saddle[2] >= MIN_SADDLE_SCORE:
             markers[m], faint[m] = saddle[:2], True
+        elif sure:  # the layout is sure: the quadrants meeting where it says will do
+            corner = corner_in_window(search.image, u, v, radius_px)
+            if corner is not None and np.hypot(corner[0] - u, corner[1] - v) <= gated.gate_px:
+                markers[m], faint[m] = corner, True
     if faint.any():
         t0 = time.perf_counter()
         faint[faint] = _model_sees(search, model, predicted[faint], radius_px)
@@ -257,7 +266,8 @@ def _look_again(search, model, markers, found, gated: GatedFit, radius_px: float
 
 def _settle_faint(search: _Search, markers, found, faint, radius_px: float) -> None:
     """Faint markers placed where the lens and layout fitted to the clear ones put them (the
-    cover pulls a saddle off centre), when there are enough clear ones for the lens."""
+    cover pulls a saddle off centre), when there are enough clear ones for the lens; one whose
+    saddle lies farther than the gate from that place is placed there but not found."""
     cfg = search.cfg
     clear = found & ~faint
     if not faint.any() or clear.sum() < cfg.min_markers_distortion:
@@ -267,7 +277,8 @@ def _settle_faint(search: _Search, markers, found, faint, radius_px: float) -> N
     gated = gate_fit(layout, np.nan_to_num(markers), clear, search.size, spacing_px)
     predicted = gated.predicted_px(layout)
     near = np.linalg.norm(predicted - np.nan_to_num(markers), axis=1) <= gated.gate_px
-    markers[faint & near] = predicted[faint & near]
+    markers[faint] = predicted[faint]
+    found[faint & ~near] = False  # the saddle is not this marker's: placed, not found
 
 
 def _is_clear(image: np.ndarray, saddle: tuple[float, float, float], radius_px: float) -> bool:

@@ -8,6 +8,8 @@ import cv2
 import numpy as np
 
 MIN_RING_MEAN_DEVIATION = 12.0  # gray levels; a dim marker still has about 40, wood grain < 8
+CORNER_WINDOW_RADII = 0.35  # corner_in_window's half-window, x the marker radius
+MIN_CORNER_RATIO = 0.2  # its structure tensor's eigenvalue ratio: a corner ~0.3-1, an edge ~0
 _CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 0.01)
 
 
@@ -35,6 +37,37 @@ def refine_in_window(
     gray = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY) if crop.ndim == 3 else crop
     found = refine_saddle(gray, u_px - x0, v_px - y0, radius_px)
     return None if found is None else (found[0] + x0, found[1] + y0, found[2])
+
+
+def corner_in_window(
+    image: np.ndarray, u_px: float, v_px: float, radius_px: float
+) -> tuple[float, float] | None:
+    """Where the quadrants meet near (u, v) by cv2.cornerSubPix alone, in a window of
+    CORNER_WINDOW_RADII x radius (a partly covered marker's centre, which the symmetric polish
+    would pull toward the uncovered side), or None without a corner there (a flat patch, or
+    an edge along which the point slides off)."""
+    half = int(np.clip(radius_px * CORNER_WINDOW_RADII, 3, 40))
+    pad = 2 * half + 2
+    h, w = image.shape[:2]
+    if not (pad <= u_px < w - pad - 1 and pad <= v_px < h - pad - 1):
+        return None
+    x0, y0 = int(u_px) - pad, int(v_px) - pad
+    crop = image[y0 : int(v_px) + pad + 1, x0 : int(u_px) + pad + 1]
+    gray = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY) if crop.ndim == 3 else crop
+    patch = np.ascontiguousarray(gray, np.float32)
+    gx = cv2.Sobel(patch, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(patch, cv2.CV_32F, 0, 1, ksize=3)
+    c = pad
+    win = np.s_[c - half : c + half + 1, c - half : c + half + 1]
+    sxx, syy, sxy = (float((a * b)[win].sum()) for a, b in ((gx, gx), (gy, gy), (gx, gy)))
+    spread = np.sqrt((sxx - syy) ** 2 + 4 * sxy * sxy)
+    low, high = (sxx + syy - spread) / 2, (sxx + syy + spread) / 2
+    if high <= 0 or low / high < MIN_CORNER_RATIO:  # flat, or one edge direction only
+        return None
+    pt = np.array([[[u_px - x0, v_px - y0]]], np.float32)
+    for _ in range(2):
+        pt = np.asarray(cv2.cornerSubPix(patch, pt, (half, half), (-1, -1), _CRITERIA))
+    return float(pt[0, 0, 0]) + x0, float(pt[0, 0, 1]) + y0
 
 
 def asymmetry_in_window(image: np.ndarray, u_px: float, v_px: float, radius_px: float) -> float:
@@ -110,11 +143,15 @@ def saddle_score(gray: np.ndarray, u_px: float, v_px: float, ring_px: float) -> 
     return float(np.clip(score, 0.0, 1.0))
 
 
+_OFFSET_RADII = np.linspace(0.15, 1.0, 12)
+_OFFSET_ANGLES = np.linspace(0, np.pi, 48, endpoint=False)
+_OFFSET_DIRS = np.stack([np.cos(_OFFSET_ANGLES), np.sin(_OFFSET_ANGLES)], 1)
+
+
 def _offsets(reach_px: float) -> np.ndarray:
     """Half-plane sample offsets (N, 2) within reach_px; each pairs with its negative."""
-    radii = np.linspace(0.15, 1.0, 12) * reach_px
-    angles = np.linspace(0, np.pi, 48, endpoint=False)
-    return (radii[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], 1)).reshape(-1, 2)
+    radii = _OFFSET_RADII * reach_px
+    return (radii[:, None, None] * _OFFSET_DIRS).reshape(-1, 2)
 
 
 def refine_symmetric(
@@ -124,20 +161,19 @@ def refine_symmetric(
     img = patch.astype(np.float32)
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8
+    planes = cv2.merge([img, gx, gy])  # one remap samples the grey and its gradient together
     d = _offsets(max(reach_px, 3.0))
+    n = len(d)
+    both = np.concatenate([d, -d])  # the points c + d, then their mirrors c - d
     c = np.array([u_px, v_px], np.float64)
     for _ in range(iterations):
-        p, q = (c + d).astype(np.float32), (c - d).astype(np.float32)
-        samples = [
-            cv2.remap(
-                a, pts[:, 0:1], pts[:, 1:2], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-            )
-            for pts in (p, q)
-            for a in (img, gx, gy)
-        ]
-        ip, gxp, gyp, iq, gxq, gyq = (x.ravel().astype(np.float64) for x in samples)
-        res = ip - iq
-        jac = np.stack([gxp - gxq, gyp - gyq], 1)
+        pts = (c + both).astype(np.float32)
+        sampled = cv2.remap(
+            planes, pts[:, 0:1], pts[:, 1:2], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        ).reshape(2 * n, 3)
+        sampled = sampled.astype(np.float64)
+        diff = sampled[:n] - sampled[n:]  # I, gx, gy at c + d minus at c - d
+        res, jac = diff[:, 0], diff[:, 1:]
         a = jac.T @ jac
         if np.linalg.det(a) < 1e-9:
             return None

@@ -26,7 +26,7 @@ WIDTH_PX, HEIGHT_PX = 1640, 1232  # half the camera's width: markers about 17 px
 MAX_ERROR_PX = 1.5
 
 
-@functools.lru_cache(maxsize=2)
+@functools.lru_cache(maxsize=4)
 def _scene(seed: int = SEED) -> RemoteScene:
     """The simulator's scene at half width, rendered once."""
     return render_remote_scene(seed, width=WIDTH_PX, height=HEIGHT_PX)
@@ -124,3 +124,36 @@ def test_the_gate_drops_only_the_wrong_marker() -> None:
     assert list(np.nonzero(~fit.kept)[0]) == [3]
     assert np.linalg.norm(fit.predicted_px(layout_mm())[3] - truth[3]) < 0.5
     assert fit.residual_px < 0.5
+
+
+@pytest.mark.parametrize(
+    ("index", "offset_px"), [(0, (-15.0, -15.0)), (4, (-19.0, 14.0)), (9, (-15.0, -15.0))]
+)
+def test_a_wrong_marker_at_the_end_of_a_row_does_not_drag_the_robust_fit(
+    index: int, offset_px: tuple[float, float]
+) -> None:
+    """A false cross-hair (a paper's corner against a marker's quadrant) taken for a corner
+    marker: the robust fit alone settles on the other three columns; the gate keeps the clean
+    fit that keeps the most markers, so the wrong one is dropped and its place stays right."""
+    truth = _scene().markers_px
+    pts = truth.copy()
+    pts[index] += offset_px
+    spacing = float(np.linalg.norm(truth[1] - truth[0]))
+    fit = gate_fit(layout_mm(), pts, np.ones(10, bool), (WIDTH_PX, HEIGHT_PX), spacing)
+    assert not fit.kept[index] and fit.kept.sum() >= 8
+    assert np.linalg.norm(fit.predicted_px(layout_mm())[index] - truth[index]) < 0.5
+
+
+@pytest.mark.parametrize("seed", [1007, 1011, 1019])
+def test_a_covered_marker_whose_ring_is_mostly_hidden_is_found(seed: int) -> None:
+    """The finger hides most of the saddle's ring (its score is near 0, or its symmetric centre
+    is pulled off centre by more than the gate): with nine clear markers the layout is sure,
+    and the quadrants meeting where it says, with the U-Net seeing a marker there, find it."""
+    scene = cond.make_condition("occluded_marker", seed, _scene(seed))
+    image = cv2.imdecode(np.frombuffer(scene.jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert image is not None
+    result = _detect(image)
+    covered = int(scene.details["occluded_marker"])
+    assert result.found.all(), f"covered marker {covered}; found {result.found.astype(int)}"
+    errors = np.linalg.norm(result.markers_px - scene.markers_px, axis=1)
+    assert errors.max() < MAX_ERROR_PX, f"errors {np.round(errors, 2)} px"
