@@ -17,7 +17,7 @@ from edge.config import EdgeConfig
 from edge.vision.droppoint import DropPoint
 from edge.vision.layout import layout_mm
 from edge.vision.markers import MarkerResult
-from edge.vision.rectify import corner_indices, local_mm_to_top_px, topview_for
+from edge.vision.rectify import TopView, corner_indices, local_mm_to_top_px, topview_for
 
 OUTLINE_STEP_MM = 1.0  # the outline is checked at points this far apart
 ACROSS_MM = 4.0  # grey levels compared this far inside and outside the outline (past the blur)
@@ -54,17 +54,26 @@ def px_per_mm(markers: MarkerResult, destination: int, cfg: EdgeConfig) -> float
 
 
 def drop_shift_mm(
-    markers: MarkerResult, destination: int, local_mm: tuple[float, float], cfg: EdgeConfig
+    markers: MarkerResult,
+    destination: int,
+    local_mm: tuple[float, float],
+    cfg: EdgeConfig,
+    view: TopView | None = None,
 ) -> float:
     """Distance (mm) between the drop point and where the same photo point lands in the top
     view drawn from the corners where the fitted layout puts them instead of where they were
-    found: a marker that the fit disagrees with moves the answer by about this much."""
+    found: a marker that the fit disagrees with moves the answer by about this much (view: the
+    top view from where they were found, if already made)."""
     idx = list(corner_indices(destination, cfg.marker_columns))
     layout = layout_mm(cfg.marker_columns, cfg.marker_spacing_mm)[idx]
     q = np.c_[layout, np.ones(len(layout))] @ markers.homography.T
     fitted = markers.markers_px.copy()
     fitted[idx] = markers.lens.distort(q[:, :2] / q[:, 2:3])
-    found = topview_for(markers.markers_px, markers.lens, destination, cfg)
+    found = (
+        view
+        if view is not None
+        else topview_for(markers.markers_px, markers.lens, destination, cfg)
+    )
     placed = topview_for(fitted, markers.lens, destination, cfg)
     top = local_mm_to_top_px(np.array([local_mm]), cfg)[0]
     und = found.homography @ np.array([top[0], top[1], 1.0])
@@ -169,10 +178,11 @@ def destination_features(
     contrast: float,
     drop: DropPoint,
     cfg: EdgeConfig,
+    view: TopView | None = None,
 ) -> ConfidenceFeatures:
     """The features of destination k's answer (markers in full-resolution px: the fit's
     residual in mm is its excess over the localisation noise, in px, over the photo's px per mm
-    there)."""
+    there; view: destination k's top view from those markers, if already made)."""
     recovered = int(markers.recovered[list(corner_indices(destination, cfg.marker_columns))].sum())
     scale = max(px_per_mm(markers, destination, cfg), 1e-9)
     x0 = cfg.marker_spacing_mm * (destination - 1)
@@ -180,7 +190,7 @@ def destination_features(
     points, supported = supported_points(gray_top, polygon_mm, contrast, cfg)
     return ConfidenceFeatures(
         fit_residual_mm=max(float(markers.residual_px) - FIT_NOISE_PX, 0.0) / scale,
-        drop_shift_mm=drop_shift_mm(markers, destination, local, cfg),
+        drop_shift_mm=drop_shift_mm(markers, destination, local, cfg, view),
         recovered_corners=recovered,
         contrast=float(contrast),
         outline_support=float(supported.mean()) if supported.size else 1.0,

@@ -12,6 +12,7 @@ import numpy as np
 from edge.vision.homography import project
 
 MAX_ABS_K = 2.0
+UNDISTORT_TOLERANCE = 1e-12  # normalised units (a focal of 3280 px: 3e-9 px)
 K2_WEIGHT = 0.02  # weak prior on k2: two marker rows constrain it poorly
 
 
@@ -45,7 +46,9 @@ class Lens:
         x = xd.copy()
         for _ in range(20):  # fixed point x = xd / factor(x): converges fast for |k r^2| << 1
             r2 = (x * x).sum(axis=1, keepdims=True)
-            x = xd / (1 + self.k1 * r2 + self.k2 * r2 * r2)
+            last, x = x, xd / (1 + self.k1 * r2 + self.k2 * r2 * r2)
+            if np.abs(x - last).max(initial=0.0) < UNDISTORT_TOLERANCE:
+                break
         return x * f + c
 
 
@@ -60,8 +63,12 @@ def _residuals(
     """Stacked reprojection residuals (B, 2N + 1) px, plus the k2 prior, for parameter rows
     (B, 10): the homography's first 8 entries, k1, k2; each point's scaled by sqrt(weight)."""
     f, c = base.camera_matrix[0, 0], base.camera_matrix[:2, 2]
-    h = np.concatenate([params[:, :8], np.ones((len(params), 1))], axis=1).reshape(-1, 3, 3)
-    q = np.einsum("bij,nj->bni", h, np.c_[model_mm, np.ones(len(model_mm))])
+    b, n = len(params), len(model_mm)
+    h = np.empty((b, 9))
+    h[:, :8], h[:, 8] = params[:, :8], 1.0
+    homogeneous = np.empty((n, 3))
+    homogeneous[:, :2], homogeneous[:, 2] = model_mm, 1.0
+    q = homogeneous @ h.reshape(b, 3, 3).transpose(0, 2, 1)  # (B, N, 3)
     x = (q[..., :2] / q[..., 2:3] - c) / f
     r2 = (x * x).sum(axis=-1, keepdims=True)
     k1, k2 = params[:, 8, None, None], params[:, 9, None, None]

@@ -100,7 +100,9 @@ def analyse_destination(
     local = drop_point(seg.polygon_mm, cfg.drop_tolerance_mm)
     x0 = cfg.marker_spacing_mm * (k - 1)
     drop = DropPoint(local.x_mm + x0, local.y_mm, local.radius_mm, local.ridge_length_mm)
-    features = destination_features(markers, k, gray_top, seg.polygon_mm, seg.contrast, drop, cfg)
+    features = destination_features(
+        markers, k, gray_top, seg.polygon_mm, seg.contrast, drop, cfg, view
+    )
     conf = confidence(features)
     _add(spent, {"drop_point_ms": time.perf_counter() - t2})
     fits = drop.radius_mm >= cfg.object_radius_mm

@@ -64,14 +64,16 @@ def topview_for(markers_px: np.ndarray, lens: Lens, destination: int, cfg: EdgeC
 def topview(image_bgr: np.ndarray, view: TopView) -> np.ndarray:
     """Grayscale top view of a destination (square plus margin), float32 in [0, 255], from a
     BGR or an already grey image (a third of the sampling)."""
-    map_x, map_y = _sampling_maps(view)
-    sampled = cv2.remap(image_bgr, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    sampled = cv2.remap(
+        image_bgr, sampling_map(view), None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
     grey = cv2.cvtColor(sampled, cv2.COLOR_BGR2GRAY) if sampled.ndim == 3 else sampled
     return grey.astype(np.float32)
 
 
-def _sampling_maps(view: TopView, step_px: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """remap() maps of a top view: exact on a coarse grid, bilinear between (the map is smooth)."""
+def sampling_map(view: TopView, step_px: int = 8) -> np.ndarray:
+    """remap()'s (x, y) map of a top view (size, size, 2) float32: exact on a coarse grid,
+    bilinear between (the map is smooth)."""
     n = view.size_px
     count = -(-n // step_px) + 2
     # coarse sample k sits at fine position (k - 1 + 0.5) * step - 0.5, which is exactly where
@@ -81,8 +83,7 @@ def _sampling_maps(view: TopView, step_px: int = 8) -> tuple[np.ndarray, np.ndar
     img_px = view.to_image(np.stack([ii.ravel(), jj.ravel()], 1)).reshape(count, count, 2)
     big = count * step_px
     fine = cv2.resize(img_px.astype(np.float32), (big, big), interpolation=cv2.INTER_LINEAR)
-    fine = fine[step_px : step_px + n, step_px : step_px + n]
-    return np.ascontiguousarray(fine[..., 0]), np.ascontiguousarray(fine[..., 1])
+    return fine[step_px : step_px + n, step_px : step_px + n]
 
 
 def local_mm_to_top_px(pts_mm: np.ndarray, cfg: EdgeConfig) -> np.ndarray:
