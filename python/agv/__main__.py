@@ -59,7 +59,12 @@ def on_sigterm(_signum: int, _frame: FrameType | None) -> None:
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line."""
-    p = OneLineParser(prog="python -m agv", description=__doc__.splitlines()[0])
+    p = OneLineParser(
+        prog="python -m agv",
+        description=__doc__.splitlines()[0],
+        epilog="exit codes: 0 every job delivered, 1 a job failed, 2 nothing could start (one "
+        "line on stderr says why), 130 Ctrl-C, 143 SIGTERM",
+    )
     p.add_argument("--jobs", type=int, help="delivery jobs to run (default 4)")
     p.add_argument("--seed", type=int, help="seed of the simulated cell and human (default 0)")
     p.add_argument("--realtime", action="store_true", help="sim follows the wall clock")

@@ -219,3 +219,25 @@ def test_an_external_edge_server_in_the_sim_is_noted(
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith("agv: note: the cell layout of the edge server at http://127.0.0.1:9")
     assert "is not checked: it does not answer on /healthz now" in first
+
+
+def test_a_part_that_cannot_start_is_one_line_on_stderr(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from agv.wiring import system
+
+    def broken(*_: object, **__: object) -> None:
+        raise system.StartupError("edge server exited with code 2: no model\n  (its log: x)")
+
+    monkeypatch.setattr(system, "start_system", broken)
+    code = main(["--out", str(tmp_path)])
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert err == "agv: cannot start: edge server exited with code 2: no model (its log: x)\n"
+    assert "cannot start" not in out
+
+
+def test_the_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "2 nothing could start" in " ".join(capsys.readouterr().out.split())

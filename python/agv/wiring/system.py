@@ -94,7 +94,8 @@ def start_edge_server(
     camera_url: str, log_path: Path, timeout_s: float, environment: dict[str, str] | None = None
 ) -> tuple[str, Callable[[], None]]:
     """`python -m edge` as a subprocess on a free port, which ends when this process does
-    (child_guard), with these extra variables (the map's layout); returns (base URL, stop)."""
+    (child_guard; on Linux when the calling thread does, so call it from the main thread),
+    with these extra variables (the map's layout); returns (base URL, stop)."""
     port = free_port()
     log_path.parent.mkdir(parents=True, exist_ok=True)
     log = log_path.open("wb")
