@@ -41,6 +41,11 @@ def edge_client_config(environ: Mapping[str, str]) -> EdgeClientConfig:
         min_confidence = float(floor)
     except ValueError as error:
         raise ConfigError(f"{EDGE_MIN_CONFIDENCE_ENV}={floor!r} is not a number") from error
+    rule = RULES["edge.min_confidence"]
+    if not rule.accepts(min_confidence):
+        raise ConfigError(
+            f"{EDGE_MIN_CONFIDENCE_ENV}={floor!r} (edge.min_confidence) must be {rule.needs()}"
+        )
     return EdgeClientConfig(
         api_token=environ.get(EDGE_TOKEN_ENV, ""), min_confidence=min_confidence
     )

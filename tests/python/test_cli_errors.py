@@ -241,3 +241,11 @@ def test_the_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> No
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "2 nothing could start" in " ".join(capsys.readouterr().out.split())
+
+
+def test_an_environment_value_names_its_variable(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setenv("EDGE_MIN_CONFIDENCE", "70")
+    line = refused(capsys, [])
+    assert line == "agv: EDGE_MIN_CONFIDENCE='70' (edge.min_confidence) must be in [0, 1]"
