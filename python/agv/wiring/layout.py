@@ -31,7 +31,7 @@ def map_layout(cell_map: CellMap) -> dict[str, float | int]:
 
 def layout_environment(layout: dict[str, float | int]) -> dict[str, str]:
     """The EDGE_* variables that give an edge server this layout."""
-    return {f"EDGE_{key.upper()}": f"{layout[key]:g}" for key in LAYOUT_KEYS}
+    return {f"EDGE_{key.upper()}": repr(layout[key]) for key in LAYOUT_KEYS}  # exact floats
 
 
 def layout_differences(wanted: dict[str, float | int], served: dict[str, Any]) -> list[str]:
