@@ -53,16 +53,20 @@ def gone(pid: int, timeout_s: float) -> bool:
 
 
 @pytest.fixture
-def long_run(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], str, list[int]]]:
-    """python -m agv on a 260 mm map with many jobs, once its edge server is up: (the process,
-    the edge server's URL, the pids of its children)."""
+def long_run(
+    tmp_path: Path, request: pytest.FixtureRequest
+) -> Iterator[tuple[subprocess.Popen[str], str, list[int]]]:
+    """python -m agv on a 260 mm map with many jobs (and the options given as an indirect
+    parameter), once its edge server is up (with the dashboard: once it waits for Start): (the
+    process, the edge server's URL, the pids of its children)."""
+    extra = list(getattr(request, "param", []))
     map_260 = tmp_path / "m260.yaml"
     map_260.write_text(
         default_map_path().read_text().replace("marker_spacing_mm: 280", "marker_spacing_mm: 260")
     )
     command = [sys.executable, "-m", "agv", "--jobs", "1000", "--map", str(map_260)]
     process = subprocess.Popen(
-        [*command, "--out", str(tmp_path / "out")],
+        [*command, "--out", str(tmp_path / "out"), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -70,6 +74,8 @@ def long_run(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], str, list[
     )
     try:
         edge_url = wait_for_line(process, r"edge server (http://\S+)", 120.0).group(1)
+        if "--dashboard" in extra:
+            wait_for_line(process, r"press Start on the page", 60.0)
         children = [p.pid for p in psutil.Process(process.pid).children(recursive=True)]
         yield process, edge_url, children
     finally:
@@ -94,6 +100,18 @@ def test_sigterm_ends_the_run_and_its_edge_server(
         "marker_radius_mm": 15.0,
         "destinations": 4,
     }
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=20) == 143
+    assert all(gone(pid, GONE_WITHIN_S) for pid in children)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("long_run", [["--dashboard", "--dashboard-port", "0"]], indirect=True)
+def test_sigterm_while_the_dashboard_waits_for_start_ends_everything(
+    long_run: tuple[subprocess.Popen[str], str, list[int]],
+) -> None:
+    process, _, children = long_run
+    assert children
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=20) == 143
     assert all(gone(pid, GONE_WITHIN_S) for pid in children)
