@@ -169,6 +169,9 @@ MEANINGS: dict[str, str] = {
     "jetank.right_in_b_channel": "PCA9685 channel of the right motor's IN_B",
     "jetank.left_sign": "-1 reverses a left motor wired the other way round",
     "jetank.right_sign": "-1 reverses a right motor wired the other way round",
+    "jetank.left_trim": "scales the left track's commands: below 1 slows a left track that runs "
+    "faster than the right one at the same command (measured driving straight)",
+    "jetank.right_trim": "the same for the right track",
     "jetank.servo_port": "serial port of the Feetech servo bus",
     "jetank.servo_baud": "baud rate of the servo bus",
     "jetank.camera.sensor_id": "`nvarguscamerasrc sensor-id`",
@@ -219,7 +222,7 @@ MEANINGS: dict[str, str] = {
     "sim.remote_camera.dist_coeffs": "lens distortion k1, k2, p1, p2, k3 (OpenCV order)",
     "sim.lighting": "floor light seen by both cameras; none: a seeded random light per run; "
     "a configuration file may not set it (`run.lighting_changes` varies it)",
-    "sim.realtime": "replaced by `run.realtime` when `python -m agv` starts",
+    "sim.realtime": "set by `run.realtime` (`--realtime`); a configuration file may not set it",
     "sim.onboard.noise_sigma": "image noise std, in grey levels",
     "sim.onboard.motion_blur": "blur each frame along the motion during the exposure",
     "sim.onboard.exposure_time_s": "exposure time of the motion blur",

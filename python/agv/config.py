@@ -198,6 +198,8 @@ RULES: dict[str, Rule] = {
     "jetank.right_in_b_channel": Range(0.0, 15.0),
     "jetank.left_sign": OneOf((-1.0, 1.0)),
     "jetank.right_sign": OneOf((-1.0, 1.0)),
+    "jetank.left_trim": Range(0.5, 1.0),
+    "jetank.right_trim": Range(0.5, 1.0),
     "jetank.servo_baud": POSITIVE,
     "jetank.camera.sensor_id": AT_LEAST_0,
     "jetank.camera.capture_width_px": Range(1.0, 8192.0),
@@ -241,6 +243,7 @@ RULES: dict[str, Rule] = {
 NOT_SETTABLE: dict[str, str] = {
     "sim.lighting": "the floor light is seeded per run; run.lighting_changes varies it",
     "arm.stow_rad": "the mission never drives the arm to this pose",
+    "sim.realtime": "run.realtime (--realtime) sets it",
 }
 
 
@@ -454,6 +457,8 @@ class JetankConfig:
     right_in_b_channel: int = 3
     left_sign: float = 1.0
     right_sign: float = 1.0
+    left_trim: float = 1.0
+    right_trim: float = 1.0
     servo_port: str = "/dev/ttyTHS1"
     servo_baud: int = 1_000_000
     camera: GstCameraConfig = field(default_factory=GstCameraConfig)

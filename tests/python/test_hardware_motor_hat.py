@@ -100,3 +100,18 @@ def test_bad_values_raise_errors_that_name_them() -> None:
         PCA9685(FakeSMBus(), ADDRESS).set_pwm(16, 0, 0)
     with pytest.raises(ValueError, match="2000"):
         prescale_for(2000.0)
+
+
+def test_trim_scales_one_track_and_a_config_outside_its_range_is_refused() -> None:
+    from agv.config import AgvConfig, ConfigError, apply_overrides
+    from agv.hardware.jetank.backend import open_motor_hat
+    from agv.hardware.jetank.fake_i2c import FakeI2CBus
+
+    bus = FakeI2CBus()
+    config = apply_overrides(AgvConfig(), ["jetank.right_trim=0.9"])
+    hat = open_motor_hat(config.jetank, bus=bus)
+    hat.set(1.0, -0.5)
+    assert bus.duty(ADDRESS, 1) == 1.0 and bus.duty(ADDRESS, 0) == 0.0  # left: untrimmed
+    assert bus.duty(ADDRESS, 3) == pytest.approx(0.45, abs=1e-3)  # right reverse: 0.5 x 0.9
+    with pytest.raises(ConfigError, match="jetank.left_trim"):
+        apply_overrides(AgvConfig(), ["jetank.left_trim=1.2"])

@@ -41,8 +41,10 @@ def open_motor_hat(cfg: JetankConfig, bus: Any = None) -> MotorHat:
     pwm.reset(cfg.motor_pwm_frequency_hz)
     hat = MotorHat(
         pwm,
-        MotorChannels(cfg.left_in_a_channel, cfg.left_in_b_channel, cfg.left_sign),
-        MotorChannels(cfg.right_in_a_channel, cfg.right_in_b_channel, cfg.right_sign),
+        MotorChannels(cfg.left_in_a_channel, cfg.left_in_b_channel, cfg.left_sign, cfg.left_trim),
+        MotorChannels(
+            cfg.right_in_a_channel, cfg.right_in_b_channel, cfg.right_sign, cfg.right_trim
+        ),
     )
     hat.stop()
     return hat

@@ -16,11 +16,13 @@ from agv.hardware.jetank.pca9685 import PCA9685
 
 @dataclass(frozen=True)
 class MotorChannels:
-    """The two PCA9685 channels of one motor and the sign that makes +1 drive forward."""
+    """The two PCA9685 channels of one motor, the sign that makes +1 drive forward and the trim
+    that scales its commands (below 1 for the faster of the two tracks)."""
 
     in_a: int
     in_b: int
     sign: float = 1.0
+    trim: float = 1.0
 
 
 class MotorHat:
@@ -45,7 +47,7 @@ class MotorHat:
     def _drive(self, motor: MotorChannels, value: float) -> None:
         if value != value:  # NaN must never reach the motors
             raise ValueError(f"motor command {value} is not a number")
-        command = max(-1.0, min(1.0, motor.sign * value))
+        command = max(-1.0, min(1.0, motor.sign * value)) * motor.trim
         if command >= 0.0:
             self._pwm.set_duty(motor.in_b, 0.0)
             self._pwm.set_duty(motor.in_a, command)
