@@ -114,7 +114,7 @@ def test_a_config_file_error_names_the_file_and_the_key(
 def test_keys_that_do_nothing_are_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    for setting in ("sim.lighting={exposure: 2}", "arm.stow_rad=[0, 1, -1]"):
+    for setting in ("sim.lighting={exposure: 2}", "arm.stow_rad=[0, 1, -1]", "sim.realtime=true"):
         line = refused(capsys, ["--set", setting, "--out", str(tmp_path)])
         assert f"'{setting.split('=')[0]}' cannot be set" in line
 
