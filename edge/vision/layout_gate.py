@@ -55,15 +55,16 @@ def gate_fit(
     than one marker (a wrong one at the end of a row can drag it into a bent consensus), it
     starts from all of them too, and the clean fit (every kept marker within the gate) that
     keeps the most markers wins."""
-    fits = [_eliminate(layout_mm, markers_px, kept, size, spacing_px, min_lens, min_kept)]
-    if kept.sum() >= min_lens:
-        gate_px = max(LENS_GATE_MIN_PX, LENS_GATE_SPACINGS * spacing_px)
-        robust = _robust_inliers(layout_mm, markers_px, kept, size, gate_px)
-        if robust.sum() >= kept.sum() - 1:
-            fits = []  # the robust fit lost at most one marker: no need to start from all
-        fits.append(_eliminate(layout_mm, markers_px, robust, size, spacing_px, min_lens, min_kept))
-    # the last fit (from the robust inliers) wins a tie, as it did alone
-    best = max(range(len(fits)), key=lambda i: (fits[i][1], int(fits[i][0].kept.sum()), i))
+    args = (layout_mm, markers_px)
+    if kept.sum() < min_lens:
+        return _eliminate(*args, kept, size, spacing_px, min_lens, min_kept)[0]
+    gate_px = max(LENS_GATE_MIN_PX, LENS_GATE_SPACINGS * spacing_px)
+    robust = _robust_inliers(layout_mm, markers_px, kept, size, gate_px)
+    fits = [_eliminate(*args, robust, size, spacing_px, min_lens, min_kept)]
+    if robust.sum() < kept.sum() - 1:  # the robust fit lost more than one: start from all too
+        fits.append(_eliminate(*args, kept, size, spacing_px, min_lens, min_kept))
+    # clean first, then the most markers kept; a tie goes to the robust start (the first)
+    best = max(range(len(fits)), key=lambda i: (fits[i][1], int(fits[i][0].kept.sum()), -i))
     return fits[best][0]
 
 
