@@ -16,6 +16,7 @@ FRACTION = Range(0.0, 1.0)
 IMAGE_SIDE_PX = Range(1.0, 8192.0)
 ANGLE_RAD = Range(-math.pi, math.pi)
 
+
 @dataclass(frozen=True)
 class ConditionName:
     """Empty, or the name of one of agv.sim.light_conditions' conditions."""
