@@ -231,6 +231,12 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
     try:
         if config.run.edge_url:
             check_named_edge(config)
+        elif config.run.camera_url and config.run.robot == "sim":
+            say(
+                f"agv: note: the edge server photographs with the camera at "
+                f"{config.run.camera_url}, not the simulated one: its answers are about the "
+                "cell that camera sees"
+            )
         if config.run.robot == "jetank":
             if not config.run.edge_url:
                 return refuse("--robot jetank needs --edge URL (the edge server on the network)")

@@ -249,3 +249,17 @@ def test_an_environment_value_names_its_variable(
     monkeypatch.setenv("EDGE_MIN_CONFIDENCE", "70")
     line = refused(capsys, [])
     assert line == "agv: EDGE_MIN_CONFIDENCE='70' (edge.min_confidence) must be in [0, 1]"
+
+
+def test_an_external_camera_in_the_sim_is_noted(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from agv.wiring import system
+
+    def stop_here(*_: object, **__: object) -> None:
+        raise system.StartupError("stopped by the test")
+
+    monkeypatch.setattr(system, "start_system", stop_here)
+    assert main(["--camera", "http://127.0.0.1:9", "--out", str(tmp_path)]) == 2
+    out = capsys.readouterr().out
+    assert "agv: note: the edge server photographs with the camera at http://127.0.0.1:9" in out
