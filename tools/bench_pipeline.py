@@ -2,8 +2,10 @@
 
 Both run single-threaded (cv2.setNumThreads(1) and the C++ core's OpenCV set to one thread) on the
 same seeded synthetic frames in one run, each pass timing one pipeline over all frames and then the
-other (order alternating between passes); per-frame wall time is taken from Python around each
-call. Two cache conditions, both reported:
+next (order rotating between passes); per-frame wall time is taken from Python around each call.
+The C++ pipeline is timed twice: its best code (AVX2 where the CPU has it) and its portable code
+(CodePath.portable: what a CPU without AVX2 runs, SSE2 on x86-64, plain C++ elsewhere).
+Two cache conditions, both reported:
 - delivered (the headline keys): each frame is first copied (untimed) into a camera buffer, as the
   simulator's renderer or the camera driver has just written it when the robot loop processes it;
 - cold: straight from the 500 pre-rendered frames (135 MB), so each call also waits on DRAM.
@@ -23,14 +25,16 @@ import cv2
 import numpy as np
 
 from agv import _core
-from agv.vision import LinePipeline
+from agv.vision import CodePath, LinePipeline
 from agv.vision import synthetic_frames as sf
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
 import baseline_follow_line as baseline  # noqa: E402
 
-TARGET_RATIO = 5.0
+TARGET_RATIO = 10.0
+TARGET_PORTABLE_RATIO = 5.0
 TARGET_CPP_US = 500.0
+PIPELINES = ("cpp", "portable", "baseline")
 
 
 def time_us(call: Callable[[np.ndarray], object], frame: np.ndarray) -> float:
@@ -41,11 +45,13 @@ def time_us(call: Callable[[np.ndarray], object], frame: np.ndarray) -> float:
 
 
 def measure(frames: list[np.ndarray], passes: int, delivered: bool) -> dict[str, np.ndarray]:
-    """Per-call times of both pipelines: each pass runs one over all frames, then the other
-    (the order alternating between passes), as each would run in its own robot loop."""
-    pipeline = LinePipeline()
+    """Per-call times of the pipelines: each pass runs one over all frames, then the next (the
+    order rotating between passes), as each would run in its own robot loop."""
+    best, portable = LinePipeline(), LinePipeline()
+    portable.code_path = CodePath.portable
     calls: dict[str, Callable[[np.ndarray], object]] = {
-        "cpp": pipeline.process,
+        "cpp": best.process,
+        "portable": portable.process,
         "baseline": baseline.follow_line,
     }
     for frame in frames[:20]:  # warm-up: caches, lazy set-up
@@ -54,7 +60,8 @@ def measure(frames: list[np.ndarray], passes: int, delivered: bool) -> dict[str,
     camera_buffer = np.empty_like(frames[0])
     times: dict[str, list[float]] = {name: [] for name in calls}
     for p in range(passes):
-        for name in ("cpp", "baseline") if p % 2 == 0 else ("baseline", "cpp"):
+        order = PIPELINES[p % 3 :] + PIPELINES[: p % 3]
+        for name in order:
             call = calls[name]
             for frame in frames:
                 if delivered:
@@ -71,6 +78,7 @@ def summary(times: dict[str, np.ndarray]) -> dict[str, float]:
         out[f"{name}_us_p10"] = float(np.percentile(t, 10))
         out[f"{name}_us_p90"] = float(np.percentile(t, 90))
     out["ratio"] = out["baseline_us_median"] / out["cpp_us_median"]
+    out["portable_ratio"] = out["baseline_us_median"] / out["portable_us_median"]
     return out
 
 
@@ -114,9 +122,12 @@ def run(args: argparse.Namespace) -> dict[str, float]:
         passes=args.passes,
         centre_agreement_px=centre_agreement_px(synthetic),
         target_ratio=TARGET_RATIO,
+        target_portable_ratio=TARGET_PORTABLE_RATIO,
         target_cpp_us=TARGET_CPP_US,
         target_met=bool(
-            result["ratio"] >= TARGET_RATIO and result["cpp_us_median"] < TARGET_CPP_US
+            result["ratio"] >= TARGET_RATIO
+            and result["portable_ratio"] >= TARGET_PORTABLE_RATIO
+            and result["cpp_us_median"] < TARGET_CPP_US
         ),
     )
     return result
@@ -126,16 +137,19 @@ def print_table(result: dict[str, float], frames: int, passes: int) -> None:
     """Print the timing table, the verdict on the target and the centre agreement."""
     print(f"line pipeline, {frames} synthetic 300x300 frames x {passes} passes, 1 thread")
     print(f"{'frames':<11}{'pipeline':<18}{'median us':>11}{'p10 us':>9}{'p90 us':>9}{'ratio':>8}")
+    titles = (("cpp", "C++ best"), ("portable", "C++ portable"), ("baseline", "Python baseline"))
     for prefix, label in (("", "delivered"), ("cold_", "cold")):
-        for name, title in (("cpp", "C++ (agv._core)"), ("baseline", "Python baseline")):
-            ratio = f"{result[prefix + 'ratio']:.2f}x" if name == "baseline" else ""
+        for name, title in titles:
+            key = {"cpp": "ratio", "portable": "portable_ratio"}.get(name)
+            ratio = f"{result[prefix + key]:.2f}x" if key else ""
             print(
                 f"{label:<11}{title:<18}{result[f'{prefix}{name}_us_median']:>11.1f}"
                 f"{result[f'{prefix}{name}_us_p10']:>9.1f}{result[f'{prefix}{name}_us_p90']:>9.1f}"
                 f"{ratio:>8}"
             )
     print(
-        f"target: ratio >= {TARGET_RATIO}x and C++ < {TARGET_CPP_US:.0f} us (delivered frames): "
+        f"target: ratio >= {TARGET_RATIO}x, portable_ratio >= {TARGET_PORTABLE_RATIO}x and "
+        f"C++ < {TARGET_CPP_US:.0f} us (delivered frames): "
         f"{'met' if result['target_met'] else 'NOT met'}"
     )
     print(f"centre agreement on straight frames: max {result['centre_agreement_px']:.2f} px")

@@ -141,16 +141,19 @@ TEST(CodePath, IsKeptByCopiesAndNamed) {
   EXPECT_EQ(std::string(agv::line::to_string(CodePath::best)), "best");
 }
 
-TEST(CodePath, ScalarGreyEqualsAvx2GreyOnEveryRowLength) {
+TEST(CodePath, ScalarPortableAndAvx2GreyAgreeOnEveryRowLength) {
   cv::RNG rng(32);
   cv::Mat frame(20, 300, CV_8UC3);
   rng.fill(frame, cv::RNG::UNIFORM, 0, 256);
   for (int w = 1; w <= 300; ++w) {
     const cv::Mat view = frame(cv::Rect(300 - w, 2, w, 15));  // rows that end at the frame's end
-    cv::Mat fast(view.size(), CV_8UC1), plain(view.size(), CV_8UC1);
+    cv::Mat fast(view.size(), CV_8UC1), portable(view.size(), CV_8UC1);
+    cv::Mat scalar(view.size(), CV_8UC1);
     agv::line::detail::bgr_to_grey(view, fast, agv::line::detail::cpu_has_avx2());
-    agv::line::detail::bgr_to_grey(view, plain, false);
-    ASSERT_EQ(differing(fast, plain), 0) << "width " << w;
+    agv::line::detail::bgr_to_grey(view, portable, false);
+    agv::line::detail::bgr_to_grey_scalar(view, scalar);
+    ASSERT_EQ(differing(fast, scalar), 0) << "width " << w;
+    ASSERT_EQ(differing(portable, scalar), 0) << "width " << w;
   }
 }
 

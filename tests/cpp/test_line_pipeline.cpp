@@ -103,7 +103,7 @@ TEST(MorphologyIdentity, ACropNeedsTheFilterRadiusAsMargin) {
 
 TEST(Filters, RectFilterEqualsOpenCvWithOffsets) {
   cv::RNG rng(10);
-  for (int r = 0; r <= 9; ++r) {
+  for (int r : {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 16, 24, 31}) {  // 16..31: k = 33..63, long blocks
     const cv::Mat src = random_grey(rng, 50 + r, 70 + 2 * r);
     std::vector<std::uint8_t> buffer(agv::line::detail::rect_filter_buffer_size(src.rows,
                                                                                 src.cols, r));
@@ -142,11 +142,14 @@ TEST(Filters, GreyEqualsOpenCvForEveryColour) {
                                           static_cast<std::uint8_t>(i >> 8),
                                           static_cast<std::uint8_t>(r));
   cv::Mat ref, fast(all.size(), CV_8UC1), scalar(all.size(), CV_8UC1);
+  cv::Mat portable(all.size(), CV_8UC1);
   cv::cvtColor(all, ref, cv::COLOR_BGR2GRAY);
   agv::line::detail::bgr_to_grey(all, fast);
   agv::line::detail::bgr_to_grey_scalar(all, scalar);
+  agv::line::detail::bgr_to_grey(all, portable, false);  // SSE2 on x86-64
   EXPECT_EQ(differing(fast, ref), 0);
   EXPECT_EQ(differing(scalar, ref), 0);
+  EXPECT_EQ(differing(portable, ref), 0);
 }
 
 TEST(Filters, GreyHandlesEveryRowLengthAndViews) {
@@ -220,6 +223,24 @@ TEST(FastEqualsReference, OnNoiseAndGreyFrames) {
     ASSERT_EQ(fast.process(grey, c), FrameStatus::ok);  // grey input: the same observation
     expect_same(a, c);
   }
+}
+
+// A wide image: rows of more than 255 eight-pixel words (the row count adds them in rounds) and
+// crops wider than a vector multiple.
+TEST(FastEqualsReference, OnAWideImage) {
+  cv::RNG rng(20);
+  LineParams p;
+  p.image_width_px = 2500;
+  p.roi_x_px = 3;
+  p.roi_width_px = 2490;
+  cv::Mat f(300, 2500, CV_8UC3);
+  rng.fill(f, cv::RNG::NORMAL, cv::Scalar(170, 185, 195), cv::Scalar(6, 6, 6));
+  for (int x = 100; x < 2500; x += 300)
+    cv::rectangle(f, cv::Point(x, 150), cv::Point(x + 60, 299), cv::Scalar(40, 40, 45), cv::FILLED);
+  LinePipeline fast(p);
+  expect_fast_equals_reference(fast, f);
+  fast.set_code_path(agv::line::CodePath::portable);
+  expect_fast_equals_reference(fast, f);
 }
 
 // Glare frames, where the dark class is split again (once or more), for several bounds.

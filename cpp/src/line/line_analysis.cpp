@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cfloat>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -15,60 +16,91 @@ namespace agv::line {
 namespace detail {
 namespace {
 
-// binarize_and_count's loop, compiled twice below. Column counts gather in bytes, flushed every
-// 255 rows so that a byte never overflows.
+// Bytes of 0 or 255 per 8-byte word: their count in the low bits of each byte.
+constexpr std::uint64_t kLowBits = 0x0101010101010101ULL;
+
+// Number of the n bytes of b (each 0 or 255) that are 255: their low bits added eight at a time
+// into the byte lanes of a 64-bit sum (a loop that compilers vectorise), at most 255 words per
+// round so that no lane overflows, then the lanes added.
+AGV_LINE_ALWAYS_INLINE inline unsigned count_set_bytes(const std::uint8_t* b, int n) {
+  constexpr std::uint64_t kLanePairs = 0x00FF00FF00FF00FFULL, kWordLanes = 0x0001000100010001ULL;
+  constexpr int kRoundWords = 255;
+  unsigned count = 0;
+  int x = 0;
+  while (x + 8 <= n) {
+    const int words = std::min(kRoundWords, (n - x) / 8);
+    std::uint64_t lanes = 0;
+    AGV_LINE_UNROLL4
+    for (int i = 0; i < words; ++i) {
+      std::uint64_t w;
+      std::memcpy(&w, b + x + 8 * i, 8);
+      lanes += w & kLowBits;
+    }
+    const std::uint64_t pairs = (lanes & kLanePairs) + ((lanes >> 8) & kLanePairs);
+    count += static_cast<unsigned>((pairs * kWordLanes) >> 48);
+    x += 8 * words;
+  }
+  for (; x < n; ++x) count += b[x] & 1u;
+  return count;
+}
+
+// binarize_and_count's loop, compiled twice below: compare and column counts in one vector loop,
+// row counts from the binary row. Column counts gather in bytes, flushed every 255 rows so that
+// a byte never overflows.
 AGV_LINE_ALWAYS_INLINE inline void binarize_and_count_body(const cv::Mat& grey, int threshold,
-                                                           cv::Mat& binary, int* row_n,
-                                                           int* column_n,
+                                                           int x0, int width, cv::Mat& binary,
+                                                           int* row_n, int* column_n,
                                                            std::uint8_t* column_8) {
   const auto t = static_cast<std::uint8_t>(threshold);
   const int rows = grey.rows, cols = grey.cols;
-  std::fill_n(column_n, cols, 0);
+  std::fill_n(column_n, width, 0);
   std::fill_n(column_8, cols, 0);
   for (int y = 0; y < rows; ++y) {
     const std::uint8_t* __restrict g = grey.ptr<std::uint8_t>(y);
     std::uint8_t* __restrict b = binary.ptr<std::uint8_t>(y);
     std::uint8_t* __restrict c8 = column_8;
-    unsigned n = 0;
+    AGV_LINE_UNROLL4
     for (int x = 0; x < cols; ++x) {
-      const std::uint8_t dark = g[x] <= t ? 1 : 0;
-      b[x] = static_cast<std::uint8_t>(0 - dark);
-      c8[x] = static_cast<std::uint8_t>(c8[x] + dark);
-      n += dark;
+      const std::uint8_t dark = g[x] <= t ? 255 : 0;
+      b[x] = dark;
+      c8[x] = static_cast<std::uint8_t>(c8[x] - dark);  // - 255 adds 1 modulo 256
     }
-    row_n[y] = static_cast<int>(n);
+    row_n[y] = static_cast<int>(count_set_bytes(b + x0, width));
     if (y % 255 == 254 || y == rows - 1) {
-      for (int x = 0; x < cols; ++x) column_n[x] += column_8[x];
+      for (int x = 0; x < width; ++x) column_n[x] += column_8[x0 + x];
       std::fill_n(column_8, cols, 0);
     }
   }
 }
 
 #if AGV_LINE_AVX2_DISPATCH
-__attribute__((target("avx2"))) void binarize_and_count_avx2(const cv::Mat& grey, int t,
-                                                             cv::Mat& binary, int* row_n,
-                                                             int* column_n,
+__attribute__((target("avx2"))) void binarize_and_count_avx2(const cv::Mat& grey, int t, int x0,
+                                                             int width, cv::Mat& binary,
+                                                             int* row_n, int* column_n,
                                                              std::uint8_t* column_8) {
-  binarize_and_count_body(grey, t, binary, row_n, column_n, column_8);
+  binarize_and_count_body(grey, t, x0, width, binary, row_n, column_n, column_8);
 }
 #endif
 
-void binarize_and_count_portable(const cv::Mat& grey, int t, cv::Mat& binary, int* row_n,
-                                 int* column_n, std::uint8_t* column_8) {
-  binarize_and_count_body(grey, t, binary, row_n, column_n, column_8);
+void binarize_and_count_portable(const cv::Mat& grey, int t, int x0, int width, cv::Mat& binary,
+                                 int* row_n, int* column_n, std::uint8_t* column_8) {
+  binarize_and_count_body(grey, t, x0, width, binary, row_n, column_n, column_8);
 }
 
 }  // namespace
 
 int otsu_from_histogram(const std::array<int, 256>& hist, int total, double& contrast) {
+  int first = 0, last = 255;
+  while (first < 255 && hist[first] == 0) ++first;
+  while (last > first && hist[last] == 0) --last;
   const double scale = 1.0 / total;
   double mu = 0.0;
-  for (int i = 0; i < 256; ++i) mu += i * static_cast<double>(hist[i]);
+  for (int i = first; i <= last; ++i) mu += i * static_cast<double>(hist[i]);
   mu *= scale;
   double mu1 = 0.0, q1 = 0.0, max_sigma = 0.0;
   int max_val = 0;
   contrast = 0.0;
-  for (int i = 0; i < 256; ++i) {
+  for (int i = first; i <= last; ++i) {
     const double p_i = hist[i] * scale;
     mu1 *= q1;
     q1 += p_i;
@@ -128,17 +160,18 @@ int otsu_threshold_of(const cv::Mat& grey, double max_dark_fraction, double min_
   return dark_split_of(hist, rows * cols, max_dark_fraction, min_contrast, contrast);
 }
 
-void binarize_and_count(const cv::Mat& grey, int threshold, cv::Mat& binary, int* row_n,
-                        int* column_n, std::uint8_t* column_8, bool use_avx2) noexcept {
+void binarize_and_count(const cv::Mat& grey, int threshold, int x0, int width, cv::Mat& binary,
+                        int* row_n, int* column_n, std::uint8_t* column_8,
+                        bool use_avx2) noexcept {
 #if AGV_LINE_AVX2_DISPATCH
   if (use_avx2) {
-    binarize_and_count_avx2(grey, threshold, binary, row_n, column_n, column_8);
+    binarize_and_count_avx2(grey, threshold, x0, width, binary, row_n, column_n, column_8);
     return;
   }
 #else
   (void)use_avx2;
 #endif
-  binarize_and_count_portable(grey, threshold, binary, row_n, column_n, column_8);
+  binarize_and_count_portable(grey, threshold, x0, width, binary, row_n, column_n, column_8);
 }
 
 }  // namespace detail
@@ -223,6 +256,24 @@ Moments all_moments(int w, int h, const int* row_n, const int* column_n) {
   return m;
 }
 
+// Sum of the x of the dark pixels of a binary row of w pixels (each 0 or 255), eight at a time:
+// a word's x0 * count plus the sum of j * bit j, which the multiply by bytes (7, 6, ..., 0) adds
+// into its top byte (every byte of the product stays below 256: no carry between them).
+long long dark_x_sum(const std::uint8_t* b, int w) {
+  constexpr std::uint64_t kLowBits = 0x0101010101010101ULL, kIndices = 0x0001020304050607ULL;
+  long long sum = 0;
+  int x = 0;
+  for (; x + 8 <= w; x += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, b + x, 8);
+    const std::uint64_t bits = word & kLowBits;
+    sum += static_cast<long long>(x) * static_cast<long long>((bits * kLowBits) >> 56) +
+           static_cast<long long>((bits * kIndices) >> 56);
+  }
+  for (; x < w; ++x) sum += b[x] != 0 ? x : 0;
+  return sum;
+}
+
 // Moments of the rows that hold a branch (wider than the path) and of the kBranchGuardRows rows
 // on either side: they would pull the centre toward the branch.
 Moments branch_moments(const cv::Mat& binary, const int* row_n, int max_path_width_px) {
@@ -235,11 +286,8 @@ Moments branch_moments(const cv::Mat& binary, const int* row_n, int max_path_wid
       near_wide = row_n[y + d] > max_path_width_px;
     if (row_n[y] > max_path_width_px) last_wide = y;
     if (!near_wide || row_n[y] == 0) continue;
-    const std::uint8_t* b = binary.ptr<std::uint8_t>(y);
-    long long sx = 0;
-    for (int x = 0; x < w; ++x) sx += (b[x] != 0 ? x : 0);
     m.n += row_n[y];
-    m.x += sx;
+    m.x += dark_x_sum(binary.ptr<std::uint8_t>(y), w);
     m.y += static_cast<long long>(row_n[y]) * y;
   }
   return m;

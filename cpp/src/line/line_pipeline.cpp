@@ -9,11 +9,14 @@
 
 #include <opencv2/core/utility.hpp>
 
+#include <algorithm>
+
 namespace agv::line {
 namespace {
 
-// Where the three filters of one frame read and write.
+// Where the filters of one frame read and write.
 struct FilterPlan {
+  cv::Mat* grey;  // the crop's grey rows (unused for a grey frame)
   cv::Mat* blurred;
   cv::Mat* eroded;
   cv::Mat* filtered;
@@ -28,9 +31,29 @@ struct FilterPlan {
   std::uint16_t* blur_sums;
 };
 
-// Blur, erosion and dilation of the grey crop into the filtered ROI; compiled twice below.
-AGV_LINE_ALWAYS_INLINE inline void filter_body(const cv::Mat& grey, const FilterPlan& f) {
-  detail::gaussian_blur3(grey, *f.blurred, f.blur_sums);
+// Grey (for a BGR crop) and blur, row by row: grey row y + 1 is made just before blur row y
+// reads it, so the three rows the blur reads are still in the L1 cache.
+template <bool kAvx2>
+AGV_LINE_ALWAYS_INLINE inline void grey_and_blur(const cv::Mat& crop, const FilterPlan& f) {
+  const int h = crop.rows, w = crop.cols;
+  const bool bgr = crop.channels() == 3;
+  const cv::Mat& grey = bgr ? *f.grey : crop;
+  const auto make_grey = [&](int y) {
+    if (bgr) detail::grey_row(crop.ptr<std::uint8_t>(y), f.grey->ptr<std::uint8_t>(y), w, kAvx2);
+  };
+  make_grey(0);
+  for (int y = 0; y < h; ++y) {
+    if (y + 1 < h) make_grey(y + 1);
+    detail::blur3_row(grey.ptr<std::uint8_t>(detail::reflect101(y - 1, h)),
+                      grey.ptr<std::uint8_t>(y), grey.ptr<std::uint8_t>(detail::reflect101(y + 1, h)),
+                      f.blurred->ptr<std::uint8_t>(y), f.blur_sums, w);
+  }
+}
+
+// Grey, blur, erosion and dilation of the crop into the filtered ROI; compiled twice below.
+template <bool kAvx2>
+AGV_LINE_ALWAYS_INLINE inline void filter_body(const cv::Mat& crop, const FilterPlan& f) {
+  grey_and_blur<kAvx2>(crop, f);
   detail::rect_filter_padded<detail::MinOp>(f.erode_pad, f.blurred->cols, f.erode_radius,
                                             f.erode_work, *f.eroded, f.erode_offset);
   detail::rect_filter_padded<detail::MaxOp>(f.dilate_pad, f.eroded->cols, f.dilate_radius,
@@ -38,24 +61,24 @@ AGV_LINE_ALWAYS_INLINE inline void filter_body(const cv::Mat& grey, const Filter
 }
 
 #if AGV_LINE_AVX2_DISPATCH
-__attribute__((target("avx2"))) void filter_avx2(const cv::Mat& grey, const FilterPlan& f) {
-  filter_body(grey, f);
+__attribute__((target("avx2"))) void filter_avx2(const cv::Mat& crop, const FilterPlan& f) {
+  filter_body<true>(crop, f);
 }
 #endif
 
-void filter_portable(const cv::Mat& grey, const FilterPlan& f) { filter_body(grey, f); }
+void filter_portable(const cv::Mat& crop, const FilterPlan& f) { filter_body<false>(crop, f); }
 
 // The filters, in AVX2 code when use_avx2 (the library is built for baseline x86-64).
-void run_filters(const cv::Mat& grey, const FilterPlan& f, bool use_avx2) {
+void run_filters(const cv::Mat& crop, const FilterPlan& f, bool use_avx2) {
 #if AGV_LINE_AVX2_DISPATCH
   if (use_avx2) {
-    filter_avx2(grey, f);
+    filter_avx2(crop, f);
     return;
   }
 #else
   (void)use_avx2;
 #endif
-  filter_portable(grey, f);
+  filter_portable(crop, f);
 }
 
 }  // namespace
@@ -114,64 +137,73 @@ void LinePipeline::set_code_path(CodePath path) noexcept {
   use_avx2_ = path == CodePath::best && detail::cpu_has_avx2();
 }
 
+// The columns every filter works on: the crop's, widened to a multiple of 32 pixels where the
+// image allows (its vector loops then have no scalar ends). The extra columns are image pixels
+// filtered as the others; they only move the crop's own edges further from the ROI.
+cv::Rect vector_columns(const cv::Rect& crop, int image_width_px) {
+  const int width = std::min((crop.width + 31) / 32 * 32, image_width_px);
+  return cv::Rect(std::min(crop.x, image_width_px - width), crop.y, width, crop.height);
+}
+
 void LinePipeline::resize_scratch() {
   const LineParams& p = params_;
   roi_ = cv::Rect(p.roi_x_px, p.roi_y_px, p.roi_width_px, p.roi_height_px);
   const int m = filter_margin_px(p), rd = p.dilate_iterations, re = p.erode_iterations;
   const cv::Rect image(0, 0, p.image_width_px, p.image_height_px);
-  crop_ = cv::Rect(roi_.x - m, roi_.y - m, roi_.width + 2 * m, roi_.height + 2 * m) & image;
-  erode_region_ =
-      cv::Rect(roi_.x - rd, roi_.y - rd, roi_.width + 2 * rd, roi_.height + 2 * rd) & image;
+  crop_ = vector_columns(
+      cv::Rect(roi_.x - m, roi_.y - m, roi_.width + 2 * m, roi_.height + 2 * m) & image,
+      p.image_width_px);
+  const cv::Rect rows(0, roi_.y - rd, p.image_width_px, roi_.height + 2 * rd);
+  erode_region_ = cv::Rect(crop_.x, 0, crop_.width, p.image_height_px) & rows & image;
+  const int hc = crop_.height, wc = crop_.width, he = erode_region_.height;
   gray_.create(crop_.size(), CV_8UC1);
-  filtered_.create(roi_.size(), CV_8UC1);
-  binary_.create(roi_.size(), CV_8UC1);
-  filtered_.setTo(0);  // defined contents for filtered_roi() and binary_roi() before a frame
-  binary_.setTo(0);
+  filtered_full_.create(roi_.height, wc, CV_8UC1);
+  binary_full_.create(roi_.height, wc, CV_8UC1);
+  filtered_full_.setTo(0);  // defined contents for filtered_roi() and binary_roi() before a frame
+  binary_full_.setTo(0);
+  const cv::Rect roi_columns(roi_.x - crop_.x, 0, roi_.width, roi_.height);
+  filtered_ = filtered_full_(roi_columns);
+  binary_ = binary_full_(roi_columns);
   // The blur writes straight into the erosion's padded input, the erosion into the dilation's;
   // the borders hold the identity of min / max and are never written after this.
-  const int hc = crop_.height, wc = crop_.width, he = erode_region_.height;
-  const int we = erode_region_.width;
   erode_pad_.assign(detail::padded_size(hc, wc, re), 0);
-  erode_work_.assign(detail::padded_size(hc, wc, re), 0);
-  dilate_pad_.assign(detail::padded_size(he, we, rd), 0);
-  dilate_work_.assign(detail::padded_size(he, we, rd), 0);
+  erode_work_.assign(detail::rect_filter_work_size(he, wc, re), 0);
+  dilate_pad_.assign(detail::padded_size(he, wc, rd), 0);
+  dilate_work_.assign(detail::rect_filter_work_size(roi_.height, wc, rd), 0);
   detail::fill_border<detail::MinOp>(erode_pad_.data(), hc, wc, re);
-  detail::fill_border<detail::MaxOp>(dilate_pad_.data(), he, we, rd);
+  detail::fill_border<detail::MaxOp>(dilate_pad_.data(), he, wc, rd);
   blurred_ = detail::padded_interior(erode_pad_.data(), hc, wc, re);
-  eroded_ = detail::padded_interior(dilate_pad_.data(), he, we, rd);
+  eroded_ = detail::padded_interior(dilate_pad_.data(), he, wc, rd);
   blur_sums_.assign(static_cast<std::size_t>(wc + 2), 0);
   row_n_.assign(static_cast<std::size_t>(roi_.height), 0);
   column_n_.assign(static_cast<std::size_t>(roi_.width), 0);
-  column_8_.assign(static_cast<std::size_t>(roi_.width), 0);
+  column_8_.assign(static_cast<std::size_t>(wc), 0);
 }
 
 FrameStatus LinePipeline::process(const cv::Mat& frame, LineObservation& out) noexcept {
   const FrameStatus status = check_frame(frame, params_);
   if (status != FrameStatus::ok) return status;
   const cv::Mat crop = frame(crop_);
-  const cv::Mat* grey = &crop;
-  if (frame.channels() == 3) {
-    detail::bgr_to_grey(crop, gray_, use_avx2_);
-    grey = &gray_;
-  }
-  const FilterPlan plan{&blurred_,
+  const FilterPlan plan{&gray_,
+                        &blurred_,
                         &eroded_,
-                        &filtered_,
+                        &filtered_full_,
                         params_.erode_iterations,
                         params_.dilate_iterations,
-                        erode_region_.tl() - crop_.tl(),
-                        roi_.tl() - erode_region_.tl(),
+                        cv::Point(0, erode_region_.y - crop_.y),
+                        cv::Point(0, roi_.y - erode_region_.y),
                         erode_pad_.data(),
                         erode_work_.data(),
                         dilate_pad_.data(),
                         dilate_work_.data(),
                         blur_sums_.data()};
-  run_filters(*grey, plan, use_avx2_);
+  run_filters(crop, plan, use_avx2_);
   double contrast = 0.0;
   const int threshold = detail::otsu_threshold_of(filtered_, params_.max_dark_fraction,
                                                   params_.min_contrast, contrast);
-  detail::binarize_and_count(filtered_, threshold, binary_, row_n_.data(), column_n_.data(),
-                             column_8_.data(), use_avx2_);
+  detail::binarize_and_count(filtered_full_, threshold, roi_.x - crop_.x, roi_.width,
+                             binary_full_, row_n_.data(), column_n_.data(), column_8_.data(),
+                             use_avx2_);
   observe_counts(binary_, row_n_.data(), column_n_.data(), threshold, contrast, params_, out);
   return FrameStatus::ok;
 }

@@ -24,9 +24,11 @@ int dark_split_of(const std::array<int, 256>& hist, int total, double max_dark_f
 int otsu_threshold_of(const cv::Mat& grey, double max_dark_fraction, double min_contrast,
                       double& contrast);
 
-//! binary = 255 where grey <= threshold, else 0; row_n and column_n receive the dark pixels of
-//! each row and column, column_8 is scratch of grey.cols bytes. AVX2 code when use_avx2.
-void binarize_and_count(const cv::Mat& grey, int threshold, cv::Mat& binary, int* row_n,
-                        int* column_n, std::uint8_t* column_8, bool use_avx2) noexcept;
+//! binary = 255 where grey <= threshold, else 0, over all of grey's columns; row_n and column_n
+//! receive the dark pixels of each row and column within the columns [x0, x0 + width), column_8
+//! is scratch of grey.cols bytes. AVX2 code when use_avx2.
+void binarize_and_count(const cv::Mat& grey, int threshold, int x0, int width, cv::Mat& binary,
+                        int* row_n, int* column_n, std::uint8_t* column_8,
+                        bool use_avx2) noexcept;
 
 }  // namespace agv::line::detail

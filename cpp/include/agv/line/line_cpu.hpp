@@ -14,6 +14,14 @@
 #define AGV_LINE_ALWAYS_INLINE
 #endif
 
+// Unrolls the vectorised loop that follows four times: a loop of one vector operation otherwise
+// spends about half its instructions on the loop itself.
+#if defined(__GNUC__)
+#define AGV_LINE_UNROLL4 _Pragma("GCC unroll 4")
+#else
+#define AGV_LINE_UNROLL4
+#endif
+
 namespace agv::line::detail {
 
 //! True when this CPU runs AVX2 code and the library holds some (x86-64 with GCC or Clang).

@@ -1,8 +1,11 @@
 // Allocation-free 8-bit filters of the fast line pipeline, bit-exact with OpenCV's defaults
 // (the tests compare them): cv::GaussianBlur 3x3 (BORDER_REFLECT_101, rounding (sum + 8) >> 4)
 // and cv::erode / cv::dilate with a square (outside pixels ignored). The square filter is
-// separable and works by doubling, as min is idempotent: the min over 2s pixels is the min of two
-// mins over s, and the min over k the min of two overlapping mins over the largest 2^j <= k.
+// separable. Down the columns it is van Herk's and Gil & Werman's (M. van Herk, Pattern Recogn.
+// Lett. 13(7), 1992; J. Gil, M. Werman, IEEE PAMI 15(5), 1993): three min operations per pixel
+// whatever the size, from a suffix min within blocks of k rows and a prefix min into the next.
+// Along the rows it works by doubling, as min is idempotent: the min over 2s pixels is the min of
+// two mins over s, and the min over k the min of two overlapping mins over the largest 2^j <= k.
 #pragma once
 
 #include <algorithm>
@@ -33,6 +36,7 @@ template <class Op>
 AGV_LINE_ALWAYS_INLINE inline void combine_rows(const std::uint8_t* __restrict a,
                                                 const std::uint8_t* __restrict b,
                                                 std::uint8_t* __restrict dst, int n) {
+  AGV_LINE_UNROLL4
   for (int i = 0; i < n; ++i) dst[i] = Op::apply(a[i], b[i]);
 }
 
@@ -40,7 +44,52 @@ AGV_LINE_ALWAYS_INLINE inline void combine_rows(const std::uint8_t* __restrict a
 template <class Op>
 AGV_LINE_ALWAYS_INLINE inline void combine_shifted(std::uint8_t* a, std::size_t d,
                                                    std::size_t n) {
+  AGV_LINE_UNROLL4
   for (std::size_t i = 0; i < n; ++i) a[i] = Op::apply(a[i], a[i + d]);
+}
+
+// prefix[i] = op(prefix[i], row[i]), then dst[i] = op(suffix[i], prefix[i]), for i < n.
+template <class Op>
+AGV_LINE_ALWAYS_INLINE inline void extend_prefix(std::uint8_t* __restrict prefix,
+                                                 const std::uint8_t* __restrict row,
+                                                 const std::uint8_t* __restrict suffix,
+                                                 std::uint8_t* __restrict dst, std::size_t n) {
+  AGV_LINE_UNROLL4
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint8_t p = Op::apply(prefix[i], row[i]);
+    prefix[i] = p;
+    dst[i] = Op::apply(suffix[i], p);
+  }
+}
+
+// dst row y = op over src rows [y, y + k) for y < n_out, rows of n bytes `stride` apart in
+// src and dst (van Herk / Gil-Werman). scratch holds k + 1 rows of n bytes: the block's suffix
+// mins and the running prefix min.
+template <class Op>
+AGV_LINE_ALWAYS_INLINE inline void column_filter(const std::uint8_t* src, std::size_t stride,
+                                                 std::size_t n, int n_out, int k,
+                                                 std::uint8_t* dst, std::uint8_t* scratch) {
+  const auto row = [stride](auto* base, int i) { return base + static_cast<std::size_t>(i) * stride; };
+  const auto tmp = [n, scratch](int i) { return scratch + static_cast<std::size_t>(i) * n; };
+  if (k == 1) {
+    for (int y = 0; y < n_out; ++y) std::memcpy(row(dst, y), row(src, y), n);
+    return;
+  }
+  std::uint8_t* prefix = tmp(k);
+  for (int b = 0; b < n_out; b += k) {
+    // suffix row j = op over src rows [b + j, b + k)
+    std::memcpy(tmp(k - 1), row(src, b + k - 1), n);
+    for (int j = k - 2; j >= 0; --j)
+      combine_rows<Op>(tmp(j + 1), row(src, b + j), tmp(j), static_cast<int>(n));
+    std::memcpy(row(dst, b), tmp(0), n);
+    const int outputs = std::min(k, n_out - b);
+    if (outputs < 2) continue;
+    // dst row b + j = op(suffix row j, prefix over src rows [b + k, b + k + j))
+    std::memcpy(prefix, row(src, b + k), n);
+    combine_rows<Op>(tmp(1), prefix, row(dst, b + 1), static_cast<int>(n));
+    for (int j = 2; j < outputs; ++j)
+      extend_prefix<Op>(prefix, row(src, b + k + j - 1), tmp(j), row(dst, b + j), n);
+  }
 }
 
 // Bytes of a padded image: h x w pixels with an r-pixel border all round.
@@ -68,30 +117,29 @@ inline cv::Mat padded_interior(std::uint8_t* pad, int h, int w, int r) {
 
 // dst = op over the (2r+1)-square around each pixel of the padded image pad, w pixels wide
 // (its border holding Op's identity, left untouched); dst(y, x) is centred on pixel
-// (y + offset.y, x + offset.x). work is scratch of padded_size(h, w, r) bytes. Each doubling
-// step is one long loop over the whole image: rows are short, and per-row loops cost more in
-// overhead than in work.
+// (y + offset.y, x + offset.x). work is scratch of rect_filter_work_size(dst.rows, w, r) bytes.
+// Down the columns only the w interior columns are filtered (a row of w = 32 n pixels is then
+// whole vectors); the border columns of work are set to the identity instead. Each doubling step
+// along the rows is one long loop over the whole image: rows are short, and per-row loops cost
+// more in overhead than in work.
 template <class Op>
 AGV_LINE_ALWAYS_INLINE inline void rect_filter_padded(const std::uint8_t* pad, int w, int r,
                                                       std::uint8_t* work, cv::Mat& dst,
                                                       cv::Point offset) {
   const std::size_t wp = static_cast<std::size_t>(w + 2 * r), k = 2 * r + 1;
-  // rows: work row y holds op over `span` rows of pad from y; rows [first, last) are read
-  const std::size_t first = offset.y, last = offset.y + dst.rows + k - 1;
   const std::size_t n_out = static_cast<std::size_t>(dst.rows) * wp;
-  std::uint8_t* out = work + first * wp;
-  std::size_t span = 1;
-  if (k == 1) {
-    std::memcpy(out, pad + first * wp, n_out);
-  } else {
-    combine_rows<Op>(pad + first * wp, pad + (first + 1) * wp, out,
-                     static_cast<int>((last - 1 - first) * wp));
-    for (span = 2; 2 * span <= k; span *= 2)
-      combine_shifted<Op>(out, span * wp, (last - span - first) * wp);
-    combine_shifted<Op>(out, (k - span) * wp, n_out);  // rows [y, y + k)
+  std::uint8_t* out = work;  // row y: op over the k rows of pad from offset.y + y
+  column_filter<Op>(pad + static_cast<std::size_t>(offset.y) * wp + r, wp,
+                    static_cast<std::size_t>(w), dst.rows, static_cast<int>(k), out + r,
+                    work + n_out);
+  if (r > 0) {  // a row's right border and the next row's left border are adjacent
+    std::memset(out, Op::identity, static_cast<std::size_t>(r));
+    for (int y = 0; y < dst.rows; ++y)
+      std::memset(out + y * wp + r + w, Op::identity,
+                  static_cast<std::size_t>(y + 1 < dst.rows ? 2 * r : r));
   }
-  // columns: the same doubling along the rows, as one long array; an element whose window runs
-  // into the next row is never read
+  // columns: doubling along the rows, as one long array; an element whose window runs into the
+  // next row is never read
   std::size_t s = 1;
   for (; 2 * s <= k; s *= 2) combine_shifted<Op>(out, s, n_out - s);
   for (int y = 0; y < dst.rows; ++y) {
@@ -100,9 +148,17 @@ AGV_LINE_ALWAYS_INLINE inline void rect_filter_padded(const std::uint8_t* pad, i
   }
 }
 
+// Bytes of work rect_filter_padded needs for out_rows output rows of a w-pixel-wide source,
+// radius r: the rows filtered down the columns plus the column filter's k + 1 scratch rows.
+inline std::size_t rect_filter_work_size(int out_rows, int w, int r) {
+  const std::size_t k = 2 * static_cast<std::size_t>(r) + 1;
+  return static_cast<std::size_t>(out_rows) * static_cast<std::size_t>(w + 2 * r) +
+         (k + 1) * static_cast<std::size_t>(w);
+}
+
 // Bytes of scratch rect_filter needs for an h x w source and radius r.
 inline std::size_t rect_filter_buffer_size(int h, int w, int r) {
-  return 2 * padded_size(h, w, r);
+  return padded_size(h, w, r) + rect_filter_work_size(h, w, r);
 }
 
 // rect_filter_padded on an unpadded source (copied into buffer first); for tests and tools.
@@ -120,24 +176,34 @@ inline void rect_filter(const cv::Mat& src, int r, cv::Mat& dst, cv::Point offse
 // Index i reflected into [0, n) the way BORDER_REFLECT_101 does (n >= 2, |i| < n).
 inline int reflect101(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - i : i); }
 
+// out = row mid of the 3x3 Gaussian blur (weights [1 2 1] x [1 2 1] / 16, rounded half up) of
+// the rows up, mid and down, w >= 2 pixels, BORDER_REFLECT_101 at the row's ends. sums must hold
+// w + 2 uint16 values. Both loops are 16-bit arithmetic that compilers vectorise.
+AGV_LINE_ALWAYS_INLINE inline void blur3_row(const std::uint8_t* __restrict up,
+                                             const std::uint8_t* __restrict mid,
+                                             const std::uint8_t* __restrict down,
+                                             std::uint8_t* __restrict out,
+                                             std::uint16_t* __restrict sums, int w) {
+  std::uint16_t* __restrict v = sums + 1;
+  AGV_LINE_UNROLL4
+  for (int x = 0; x < w; ++x) v[x] = static_cast<std::uint16_t>(up[x] + 2 * mid[x] + down[x]);
+  v[-1] = v[1];
+  v[w] = v[w - 2];
+  AGV_LINE_UNROLL4
+  for (int x = 0; x < w; ++x)
+    out[x] = static_cast<std::uint8_t>(
+        static_cast<std::uint16_t>(v[x - 1] + 2 * v[x] + v[x + 1] + 8) >> 4);
+}
+
 // dst = 3x3 Gaussian blur of src (weights [1 2 1] x [1 2 1] / 16, rounded half up),
-// BORDER_REFLECT_101 at src's edges. sums must hold src.cols + 2 uint16 values.
+// BORDER_REFLECT_101 at src's edges (at least 2 x 2 pixels). sums must hold src.cols + 2 uint16
+// values.
 AGV_LINE_ALWAYS_INLINE inline void gaussian_blur3(const cv::Mat& src, cv::Mat& dst,
                                                   std::uint16_t* sums) {
   const int h = src.rows, w = src.cols;
-  for (int y = 0; y < h; ++y) {
-    const std::uint8_t* up = src.ptr<std::uint8_t>(reflect101(y - 1, h));
-    const std::uint8_t* mid = src.ptr<std::uint8_t>(y);
-    const std::uint8_t* down = src.ptr<std::uint8_t>(reflect101(y + 1, h));
-    std::uint16_t* s = sums + 1;
-    for (int x = 0; x < w; ++x)
-      s[x] = static_cast<std::uint16_t>(up[x] + 2 * mid[x] + down[x]);
-    s[-1] = s[1];
-    s[w] = s[w - 2];
-    std::uint8_t* out = dst.ptr<std::uint8_t>(y);
-    for (int x = 0; x < w; ++x)
-      out[x] = static_cast<std::uint8_t>((s[x - 1] + 2 * s[x] + s[x + 1] + 8) >> 4);
-  }
+  for (int y = 0; y < h; ++y)
+    blur3_row(src.ptr<std::uint8_t>(reflect101(y - 1, h)), src.ptr<std::uint8_t>(y),
+              src.ptr<std::uint8_t>(reflect101(y + 1, h)), dst.ptr<std::uint8_t>(y), sums, w);
 }
 
 }  // namespace agv::line::detail

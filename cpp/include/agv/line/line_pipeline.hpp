@@ -77,14 +77,16 @@ class LinePipeline {
   LineParams params_;
   CodePath code_path_{CodePath::best};
   bool use_avx2_{false};   // AVX2 chosen and present; set by set_code_path
-  cv::Rect roi_;           // in the frame
-  cv::Rect crop_;          // ROI plus filter margin, clipped to the frame
-  cv::Rect erode_region_;  // ROI plus the dilation's margin, clipped to the frame
-  cv::Mat gray_;           // crop
-  cv::Mat blurred_;        // crop: a view of the interior of erode_pad_
-  cv::Mat eroded_;         // erode_region_: a view of the interior of dilate_pad_
-  cv::Mat filtered_;       // ROI, after the dilation
-  cv::Mat binary_;         // ROI
+  cv::Rect roi_;            // in the frame
+  cv::Rect crop_;           // ROI plus filter margin, clipped to the frame, widened (vector_columns)
+  cv::Rect erode_region_;   // the crop's columns, the ROI's rows plus the dilation's margin
+  cv::Mat gray_;            // crop
+  cv::Mat blurred_;         // crop: a view of the interior of erode_pad_
+  cv::Mat eroded_;          // erode_region_: a view of the interior of dilate_pad_
+  cv::Mat filtered_full_;   // the crop's columns, the ROI's rows, after the dilation
+  cv::Mat binary_full_;     // the same columns and rows, binarised
+  cv::Mat filtered_;        // ROI: a view of filtered_full_
+  cv::Mat binary_;          // ROI: a view of binary_full_
   std::vector<std::uint8_t> erode_pad_;
   std::vector<std::uint8_t> erode_work_;
   std::vector<std::uint8_t> dilate_pad_;
