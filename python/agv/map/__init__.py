@@ -14,11 +14,22 @@ from agv.map.format import (
     MapProblem,
     default_map_path,
     load_map,
+    loop_map_path,
     parse_map,
     second_map_path,
 )
 from agv.map.frames import PoseLike, cell_to_robot, robot_to_cell, wrap_angle
-from agv.map.route_plan import Action, Leg, Route, RouteError, RouteStep, plan_route, turn_action
+from agv.map.route_plan import (
+    Action,
+    Leg,
+    Route,
+    RouteError,
+    RouteStep,
+    leg_along,
+    plan_path,
+    plan_route,
+    turn_action,
+)
 
 __all__ = [
     "Action",
@@ -33,8 +44,11 @@ __all__ = [
     "RouteStep",
     "cell_to_robot",
     "default_map_path",
+    "leg_along",
     "load_map",
+    "loop_map_path",
     "parse_map",
+    "plan_path",
     "plan_route",
     "robot_to_cell",
     "second_map_path",

@@ -165,7 +165,11 @@ class MapChecker:
         gaps = self.gaps(item.get("gaps_mm", []), (*place, "gaps_mm"), length)
         if gaps is None:
             return None
-        return Edge(raw[0], raw[-1], dense, length, gaps)
+        one_way = item.get("one_way", False)
+        if not isinstance(one_way, bool):
+            self.fail((*place, "one_way"), f"expected true or false, got {one_way!r}")
+            return None
+        return Edge(raw[0], raw[-1], dense, length, gaps, one_way)
 
     def gaps(
         self, value: Any, place: Place, length_mm: float
@@ -265,15 +269,27 @@ class MapChecker:
                 )
 
     def connected(self, cell: CellMap) -> None:
-        """Record destinations that cannot be reached from the source."""
-        seen, todo = {cell.source}, [cell.source]
-        while todo:
-            for e in cell.edges_at(todo.pop()):
-                if (n := e.other(e.a if e.a in seen else e.b)) not in seen:
-                    seen.add(n)
-                    todo.append(n)
+        """Record destinations that cannot be reached from the source, or the source from them
+        (one-way paths are driven their way only)."""
+        from_source = _reachable(cell, cell.source)
         for k, name in cell.destinations.items():
-            if name not in seen:
+            if name not in from_source:
                 self.fail(
                     ("destinations", k), f"terminal '{name}' is not reachable from the source"
                 )
+            elif cell.source not in _reachable(cell, name):
+                self.fail(
+                    ("destinations", k), f"the source is not reachable from terminal '{name}'"
+                )
+
+
+def _reachable(cell: CellMap, start: str) -> set[str]:
+    """The nodes a robot at `start` can drive to."""
+    seen, todo = {start}, [start]
+    while todo:
+        node = todo.pop()
+        for e in cell.edges_at(node):
+            if e.leads_from(node) and (n := e.other(node)) not in seen:
+                seen.add(n)
+                todo.append(n)
+    return seen

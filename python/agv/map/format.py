@@ -21,6 +21,7 @@ __all__ = [
     "load_map",
     "parse_map",
     "round_corners",
+    "loop_map_path",
     "second_map_path",
 ]
 
@@ -33,6 +34,11 @@ def default_map_path() -> Path:
 def second_map_path() -> Path:
     """Path of the shipped second map (other branch order and distances)."""
     return MAPS_DIR / "reversed.yaml"
+
+
+def loop_map_path() -> Path:
+    """Path of the shipped fleet map: a one-way loop with destination and parking spurs."""
+    return MAPS_DIR / "loop.yaml"
 
 
 def load_map(path: str | Path) -> CellMap:

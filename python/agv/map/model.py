@@ -44,6 +44,12 @@ class Edge:
     # stretches without tape: (start_mm along the path from `a`, length_mm); the route still
     # runs through them (the tape is worn or torn there, the map does not know)
     gaps_mm: tuple[tuple[float, float], ...] = ()
+    # a one-way path may be driven from `a` to `b` only (a loop where robots follow each other)
+    one_way: bool = False
+
+    def leads_from(self, node: str) -> bool:
+        """Whether a robot at `node` may drive along this edge."""
+        return node == self.a or (node == self.b and not self.one_way)
 
     def heading_at(self, node: str) -> float:
         """Heading (rad) of travel leaving `node` along this edge."""

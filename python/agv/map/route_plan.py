@@ -71,14 +71,28 @@ def plan_route(cell_map: CellMap, destination: int) -> Route:
     if destination not in cell_map.destinations:
         raise RouteError(f"destination {destination!r} is not in map '{cell_map.name}' (1..4)")
     terminal = cell_map.destinations[destination]
-    nodes = _node_path(cell_map, cell_map.source, terminal)
     return Route(
         destination=destination,
         terminal=terminal,
         terminal_mm=cell_map.nodes[terminal],
-        outbound=_leg(cell_map, nodes),
-        back=_leg(cell_map, nodes[::-1]),
+        outbound=leg_along(cell_map, plan_path(cell_map, cell_map.source, terminal)),
+        back=leg_along(cell_map, plan_path(cell_map, terminal, cell_map.source)),
     )
+
+
+def plan_path(cell_map: CellMap, start: str, goal: str) -> list[str]:
+    """The node names on the shortest drivable path (fewest nodes) from start to goal."""
+    for name in (start, goal):
+        if name not in cell_map.nodes:
+            raise RouteError(f"node {name!r} is not in map '{cell_map.name}'")
+    return _node_path(cell_map, start, goal)
+
+
+def leg_along(cell_map: CellMap, nodes: list[str]) -> Leg:
+    """The leg through the given node sequence (each consecutive pair joined by a path)."""
+    if len(nodes) < 2:
+        raise RouteError(f"a leg needs at least two nodes, got {nodes}")
+    return _leg(cell_map, nodes)
 
 
 def turn_action(turn_rad: float) -> Action:
@@ -89,14 +103,15 @@ def turn_action(turn_rad: float) -> Action:
 
 
 def _node_path(cell_map: CellMap, start: str, goal: str) -> list[str]:
-    """Return the node names on the (tree) path from start to goal, by breadth-first search."""
+    """Return the node names on the path from start to goal with the fewest nodes, by
+    breadth-first search over the paths a robot may drive (one-way paths one way only)."""
     parent: dict[str, str | None] = {start: None}
     todo = [start]
     while todo:
         node = todo.pop(0)
         for e in cell_map.edges_at(node):
             nxt = e.other(node)
-            if nxt not in parent:
+            if e.leads_from(node) and nxt not in parent:
                 parent[nxt] = node
                 todo.append(nxt)
     if goal not in parent:
@@ -113,6 +128,8 @@ def _edge(cell_map: CellMap, a: str, b: str) -> tuple[Edge, np.ndarray]:
     """Return the edge between a and b and its points oriented from a to b."""
     for e in cell_map.edges_at(a):
         if e.other(a) == b:
+            if not e.leads_from(a):
+                raise RouteError(f"the path from '{e.a}' to '{e.b}' is one-way: not from '{a}'")
             return e, (e.points_mm if e.a == a else e.points_mm[::-1])
     raise RouteError(f"no path between '{a}' and '{b}'")
 
