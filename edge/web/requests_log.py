@@ -5,10 +5,15 @@ from __future__ import annotations
 from flask import Blueprint, Response, jsonify
 
 from edge.errors import EdgeError
-from edge.vision.visualize import encode_png, render
+from edge.vision.visualize import encode_png, render, render_failure
+from edge.web.failed_drawing import found_before_failure
 from edge.web.service_access import service
 
 bp = Blueprint("requests_log", __name__, url_prefix="/v1/requests")
+# the pipeline's own refusals of a photo: their drawing shows what was found before them
+PIPELINE_REFUSALS = frozenset(
+    {"markers_not_found", "orientation_unknown", "no_drop_area", "area_too_small", "low_confidence"}
+)
 
 
 class UnknownRequestError(EdgeError):
@@ -26,12 +31,18 @@ def list_requests() -> Response:
 
 @bp.get("/<request_id>/visualization")
 def request_visualization(request_id: str) -> Response:
-    """The drawing of a logged request (PNG)."""
-    record = service().log.get(request_id)
+    """The drawing of a logged request (PNG); a failed one shows what was found before the
+    failure."""
+    svc = service()
+    record = svc.log.get(request_id)
     small = record.image_small_bgr() if record is not None else None
     if record is None or small is None:
         raise UnknownRequestError(f"request {request_id!r} is not in the log (or has no image)")
     error = record.summary.get("error")
     message = f"{error['code']}: {error['message']}" if error else ""
-    png = encode_png(render(small, record.scale, record.result, service().cfg, None, message))
-    return Response(png, mimetype="image/png")
+    if record.result is None and error and error["code"] in PIPELINE_REFUSALS:
+        markers, candidates = found_before_failure(small, svc, record.summary.get("query"))
+        drawn = render_failure(small, markers, candidates, svc.cfg, 1.0, message)
+    else:
+        drawn = render(small, record.scale, record.result, svc.cfg, None, message)
+    return Response(encode_png(drawn), mimetype="image/png")

@@ -91,9 +91,11 @@ def test_the_script_reads_only_fields_the_api_has(client: FlaskClient) -> None:
     answer = client.post("/v1/delivery", data=render_scene(5).jpeg, content_type="image/jpeg")
     assert answer.status_code == 200, answer.text
     summary = client.get("/v1/requests").get_json()["requests"][0]
+    assert client.get("/v1/delivery?dest=2").status_code == 400  # refused: its own fields
+    refused = client.get("/v1/requests").get_json()["requests"][0]
     script = fetch(client, APP_JS)[2]
     read_from_log = set(re.findall(r"\br\.([a-z_]+)", script))
-    assert read_from_log and read_from_log <= set(summary)
+    assert read_from_log and read_from_log <= set(summary) | set(refused)
     read_from_delivery = set(re.findall(r"\bbody\.([a-z_]+)", script)) - {"requests", "error"}
     assert read_from_delivery and read_from_delivery <= set(answer.get_json())
     assert summary["visualization"] == f"/v1/requests/{summary['request_id']}/visualization"
