@@ -72,9 +72,7 @@ def test_every_part_checked_on_the_fake_buses(
         assert robot.port.position(channel.servo_id) == count
         assert f"servos: servo {channel.servo_id} ({joint}) to " in "\n".join(lines)
     assert sum(line.endswith(", ok") for line in lines if line.startswith("servos:")) == 5
-    assert (
-        lines[6] == f"camera: camera: videotestsrc; one 300x300 frame saved to {tmp_path}/frame.jpg"
-    )
+    assert lines[6] == f"camera: videotestsrc; one 300x300 frame saved to {tmp_path}/frame.jpg"
     image = cv2.imread(str(tmp_path / "frame.jpg"))
     assert image is not None and image.shape == (300, 300, 3)
     assert lines[-1] == "hardware check: 3 of 3 parts ok"

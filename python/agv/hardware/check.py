@@ -126,6 +126,7 @@ def check_camera(camera: Camera, how: str, options: CheckOptions) -> str:
     height, width = frame.image_bgr.shape[:2]
     if not cv2.imwrite(str(options.frame_path), frame.image_bgr):
         raise HardwareError(f"could not write the frame to {options.frame_path}")
+    how = how.removeprefix("camera: ")  # the part's name starts the line already
     return f"{how}; one {width}x{height} frame saved to {options.frame_path}"
 
 
