@@ -16,7 +16,7 @@ from harness.track_vehicle import TrackVehicle
 
 from agv.edge_client import Delivery, EdgeError
 from agv.fleet.master import JobStatus, Master
-from agv.map import load_map
+from agv.map import load_map, loop_map_path
 from agv.map.format import default_map_path
 from agv.vda5050.agent import Agent
 from agv.vda5050.broker import Broker, BrokerAccess
@@ -24,7 +24,9 @@ from agv.vda5050.factsheet import VehicleSpec
 from agv.vda5050.link import BrokerUrl, Credentials, Link
 
 CELL = load_map(default_map_path())
-SERIALS = ["agv-1", "agv-2", "agv-3"]
+SERIALS = ["agv-1", "agv-2", "agv-3", "agv-4"]
+LOOP = load_map(loop_map_path())
+LOOP_STARTS = {"agv-1": "S", "agv-2": "P1", "agv-3": "P2", "agv-4": "P3"}
 STARTS = {"agv-1": "S", "agv-2": "T4", "agv-3": "T3"}
 
 
@@ -58,16 +60,16 @@ def broker() -> Iterator[BrokerAccess]:
         yield access
 
 
-def fleet(broker: BrokerAccess, edge: PaperEverywhere, jobs: int):  # type: ignore[no-untyped-def]
-    vehicles = {s: TrackVehicle(CELL, n, speed_mm_s=2500.0) for s, n in STARTS.items()}
-    agents = [Agent(vehicles[s], CELL, s, n, VehicleSpec(0.3)) for s, n in STARTS.items()]
+def fleet(broker: BrokerAccess, edge: PaperEverywhere, jobs: int, cell=CELL, starts=STARTS):  # type: ignore[no-untyped-def]
+    vehicles = {s: TrackVehicle(cell, n, speed_mm_s=2500.0) for s, n in starts.items()}
+    agents = [Agent(vehicles[s], cell, s, n, VehicleSpec(0.3)) for s, n in starts.items()]
     for agent in agents:
         agent.connect(broker.url, Credentials(agent.serial, broker.passwords[agent.serial]))
     link = Link(
         BrokerUrl.parse(broker.url), Credentials("master", broker.passwords["master"]), "master"
     )
     link.connect()
-    master = Master(link, CELL, STARTS, edge, jobs)
+    master = Master(link, cell, starts, edge, jobs)
     master.start()
     return master, agents, vehicles, link
 
@@ -115,3 +117,23 @@ def test_a_refusal_from_the_edge_is_asked_again(broker: BrokerAccess) -> None:
             agent.disconnect()
         link.close()
     assert len(edge.asked) >= 5 and all(j.status is JobStatus.DELIVERED for j in master.jobs)
+
+
+def test_four_robots_on_the_loop_map_deliver_and_park_without_meeting(broker: BrokerAccess) -> None:
+    edge = PaperEverywhere(seed=7)
+    master, agents, vehicles, link = fleet(broker, edge, jobs=8, cell=LOOP, starts=LOOP_STARTS)
+    gaps: list[float] = []
+    stop = threading.Event()
+    watcher = threading.Thread(target=closest_approach_mm, args=(vehicles, stop, gaps))
+    watcher.start()
+    try:
+        assert master.run(timeout_s=90), [(j.index, j.status, j.reason) for j in master.jobs]
+    finally:
+        stop.set()
+        watcher.join()
+        for agent in agents:
+            agent.disconnect()
+        link.close()
+    assert all(j.status is JobStatus.DELIVERED for j in master.jobs)
+    assert min(gaps) >= 240.0  # spurs and junctions are 250 mm apart at the closest
+    assert len({j.robot for j in master.jobs}) >= 3 and master.deadlocks == 0

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 from agv.edge_client import Delivery, EdgeError
 from agv.fleet.orders import Journey, order_message
 from agv.fleet.traffic import Traffic
-from agv.map import CellMap, plan_route
+from agv.map import CellMap, plan_path
 from agv.vda5050.link import Link
 from agv.vda5050.messages import Headers
 from agv.vda5050.topics import all_robots, topic
@@ -202,19 +202,23 @@ class Master:
         if journey is not None and self._actions_pending(view, journey):
             return
         view.journey = None
-        if view.driving:
+        if view.driving or view.job is not None:
             return
-        at_source = view.last_node == self.cell_map.source
-        if at_source and view.job is None and not view.holding:
-            self._assign(view)
-        elif at_source and view.holding and view.job is None:
-            self._assign(view)  # a job given back (robot was broken): it still holds the object
-        elif (
-            not at_source
-            and view.job is None
-            and (self.traffic.holder.get(self.cell_map.source) is None)
-        ):
-            self._journey(view, list(reversed(self._path_to_node(view.last_node))), None, False)
+        source = self.cell_map.source
+        if view.last_node == source:
+            self._assign(view)  # also a job given back while the robot still holds the object
+        elif self.traffic.holder.get(source) is None:
+            self._journey(view, plan_path(self.cell_map, view.last_node, source), None, False)
+        elif view.last_node in self.cell_map.destinations.values():
+            parking = self._free_parking()
+            if parking is not None:  # make room at the destination while the source is taken
+                self._journey(view, plan_path(self.cell_map, view.last_node, parking), None, False)
+
+    def _free_parking(self) -> str | None:
+        """A dead end that is neither the source nor a destination, held by nobody."""
+        taken = {self.cell_map.source, *self.cell_map.destinations.values()}
+        free = [n for n in self.traffic.safe_stops - taken if self.traffic.holder.get(n) is None]
+        return min(free) if free else None
 
     def _actions_pending(self, view: RobotView, journey: Journey) -> bool:
         return any(
@@ -248,14 +252,10 @@ class Master:
         job.assigned_s = self.clock()
         self.reserved[delivery.destination] = view.serial
         view.job = job
-        path = self._path_to_node(self.cell_map.destinations[delivery.destination])
+        terminal = self.cell_map.destinations[delivery.destination]
+        path = plan_path(self.cell_map, view.last_node, terminal)
         self._journey(view, path, job.drop_point_mm, not view.holding)
         LOG.info("job %d -> %s, destination %d", job.index, view.serial, delivery.destination)
-
-    def _path_to_node(self, terminal: str) -> list[str]:
-        dest = next(d for d, t in self.cell_map.destinations.items() if t == terminal)
-        steps = plan_route(self.cell_map, dest).outbound.steps
-        return [self.cell_map.source, *[s.junction for s in steps], terminal]
 
     def _journey(
         self, view: RobotView, path: list[str], drop: tuple[float, float] | None, pick: bool
