@@ -185,3 +185,20 @@ def test_every_extra_names_installed_distributions() -> None:
                 distribution(name)
             except PackageNotFoundError:
                 pytest.fail(f"extra {extra} needs {name}, which is not installed here")
+
+
+def test_the_robot_side_parses_as_its_lowest_python() -> None:
+    """requires-python's floor is the lowest Python of the robot side (JetPack 4.6 gets it from
+    uv); ruff and mypy target the same one, and every robot-side file parses in its grammar."""
+    import ast
+    import tomllib
+
+    pyproject = tomllib.loads((REPO / "pyproject.toml").read_text())
+    floor = pyproject["project"]["requires-python"]
+    assert floor == ">=3.11"
+    assert pyproject["tool"]["ruff"]["target-version"] == "py311"
+    assert pyproject["tool"]["mypy"]["python_version"] == "3.11"
+    files = sorted((REPO / "python" / "agv").rglob("*.py")) + sorted((REPO / "arm").rglob("*.py"))
+    assert len(files) > 50
+    for path in files:
+        ast.parse(path.read_text(), filename=str(path), feature_version=(3, 11))
