@@ -45,7 +45,7 @@ LAYER_TABLE = """
     agv.dashboard        agv.map agv.config agv.edge_client agv.hardware.sim agv.mission
     agv.wiring           agv._core agv.map agv.edge_client agv.control agv.vision agv.sim
                          agv.config agv.hardware agv.hardware.sim agv.hardware.jetank
-                         agv.runtime agv.mission agv.camera agv.report arm
+                         agv.runtime agv.mission agv.camera agv.report agv.vda5050 arm
     agv.__main__         agv.config agv.dashboard agv.hardware agv.map agv.report agv.wiring
     # the fleet's master control, beside the robot loop
     agv.fleet            agv.map agv.vda5050 agv.edge_client

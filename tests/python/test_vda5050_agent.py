@@ -5,22 +5,20 @@ and every message checked against the official schemas on arrival."""
 
 from __future__ import annotations
 
-import queue
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import harness.track_vehicle
 import pytest
+from harness.scripted_master import ScriptedMaster, action, status
 
 from agv.map import load_map
 from agv.map.format import default_map_path
 from agv.vda5050.agent import Agent
 from agv.vda5050.broker import Broker, BrokerAccess
 from agv.vda5050.factsheet import VehicleSpec
-from agv.vda5050.link import BrokerUrl, Credentials, Link
-from agv.vda5050.map_units import node_position
-from agv.vda5050.messages import Headers
+from agv.vda5050.link import Credentials
 from agv.vda5050.topics import topic
 
 CELL = load_map(default_map_path())
@@ -35,108 +33,6 @@ class TrackVehicle(harness.track_vehicle.TrackVehicle):
         super().__init__(CELL, node, SPEED_MM_S)
 
 
-class Master:
-    """The test's master control: sends orders and instant actions, keeps what arrives."""
-
-    def __init__(self, access: BrokerAccess) -> None:
-        self.link = Link(
-            BrokerUrl.parse(access.url), Credentials("master", access.passwords["master"]), "master"
-        )
-        self.link.connect()
-        self.invalid: list[list[str]] = []
-        self.link.on_invalid = lambda _t, _k, found: self.invalid.append(found)
-        self.states: queue.Queue[dict[str, Any]] = queue.Queue()
-        self.last: dict[str, dict[str, Any]] = {}
-        self.counts: dict[str, int] = {}
-        for kind in ("state", "connection", "visualization", "factsheet"):
-            self.link.listen(topic("agv-1", kind), kind, self._keep(kind))
-        self.headers = Headers("agv-1")
-
-    def _keep(self, kind: str) -> Callable[[str, dict[str, Any]], None]:
-        def keep(_t: str, message: dict[str, Any]) -> None:
-            self.last[kind] = message
-            self.counts[kind] = self.counts.get(kind, 0) + 1
-            if kind == "state":
-                self.states.put(message)
-
-        return keep
-
-    def until(
-        self, test: Callable[[dict[str, Any]], bool], timeout_s: float = 8.0
-    ) -> dict[str, Any]:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                state = self.states.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            if test(state):
-                return state
-        raise AssertionError(f"no such state in {timeout_s} s; last: {self.last.get('state')}")
-
-    def order(
-        self,
-        order_id: str,
-        update: int,
-        path: list[str],
-        released: int,
-        first_seq: int = 0,
-        actions: dict[str, list[dict[str, Any]]] | None = None,
-    ) -> None:
-        actions = actions or {}
-        nodes, edges = [], []
-        for i, node in enumerate(path):
-            seq = first_seq + 2 * i
-            nodes.append(
-                {
-                    "nodeId": node,
-                    "sequenceId": seq,
-                    "released": i < released,
-                    **({"nodePosition": node_position(CELL, node)} if node in CELL.nodes else {}),
-                    "actions": actions.get(node, []),
-                }
-            )
-            if i:
-                edges.append(
-                    {
-                        "edgeId": f"{path[i - 1]}-{node}",
-                        "sequenceId": seq - 1,
-                        "released": i < released,
-                        "startNodeId": path[i - 1],
-                        "endNodeId": node,
-                        "actions": [],
-                    }
-                )
-        message = self.headers.next("order") | {
-            "orderId": order_id,
-            "orderUpdateId": update,
-            "nodes": nodes,
-            "edges": edges,
-        }
-        self.link.send(topic("agv-1", "order"), "order", message)
-
-    def instant(self, action_type: str, action_id: str) -> None:
-        message = self.headers.next("instantActions") | {
-            "actions": [{"actionId": action_id, "actionType": action_type, "blockingType": "HARD"}]
-        }
-        self.link.send(topic("agv-1", "instantActions"), "instantActions", message)
-
-
-def action(action_id: str, action_type: str, **params: float) -> dict[str, Any]:
-    return {
-        "actionId": action_id,
-        "actionType": action_type,
-        "blockingType": "HARD",
-        "actionParameters": [{"key": k, "value": v} for k, v in params.items()],
-    }
-
-
-def status(state: dict[str, Any], action_id: str) -> str | None:
-    return next(
-        (a["actionStatus"] for a in state["actionStates"] if a["actionId"] == action_id), None
-    )
-
-
 @pytest.fixture(scope="module")
 def broker() -> Iterator[BrokerAccess]:
     with Broker(["agv-1"]) as access:
@@ -144,8 +40,8 @@ def broker() -> Iterator[BrokerAccess]:
 
 
 @pytest.fixture
-def cell(broker: BrokerAccess) -> Iterator[tuple[Agent, TrackVehicle, Master]]:
-    master = Master(broker)
+def cell(broker: BrokerAccess) -> Iterator[tuple[Agent, TrackVehicle, ScriptedMaster]]:
+    master = ScriptedMaster(broker, CELL)
     vehicle = TrackVehicle("S")
     agent = Agent(vehicle, CELL, "agv-1", "S", VehicleSpec(speed_max_m_s=0.3))
     agent.connect(broker.url, Credentials("agv-1", broker.passwords["agv-1"]))
@@ -155,7 +51,9 @@ def cell(broker: BrokerAccess) -> Iterator[tuple[Agent, TrackVehicle, Master]]:
     assert master.invalid == []  # everything the robot sent passed its schema on arrival
 
 
-def test_online_factsheet_and_state_at_connect(cell: tuple[Agent, TrackVehicle, Master]) -> None:
+def test_online_factsheet_and_state_at_connect(
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
+) -> None:
     _, _, master = cell
     state = master.until(lambda s: True)
     assert state["lastNodeId"] == "S" and state["agvPosition"]["x"] == pytest.approx(-0.42)
@@ -167,7 +65,7 @@ def test_online_factsheet_and_state_at_connect(cell: tuple[Agent, TrackVehicle, 
 
 
 def test_an_order_is_driven_node_by_node_with_pick_and_drop(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     agent, vehicle, master = cell
     master.order(
@@ -195,7 +93,7 @@ def test_an_order_is_driven_node_by_node_with_pick_and_drop(
 
 
 def test_the_robot_stops_at_the_decision_point_until_the_base_is_extended(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     _, _, master = cell
     master.order("o2", 0, ["S", "J1", "J2", "T2"], released=2)
@@ -210,7 +108,7 @@ def test_the_robot_stops_at_the_decision_point_until_the_base_is_extended(
 
 
 def test_cancel_stops_at_the_next_node_and_fails_the_waiting_drop(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     agent, vehicle, master = cell
     master.order(
@@ -231,7 +129,7 @@ def test_cancel_stops_at_the_next_node_and_fails_the_waiting_drop(
 
 
 def test_cancel_without_an_order_fails_with_no_order_to_cancel(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     _, _, master = cell
     master.instant("cancelOrder", "c2")
@@ -244,7 +142,9 @@ def test_cancel_without_an_order_fails_with_no_order_to_cancel(
     )
 
 
-def test_pause_holds_the_robot_and_resume_goes_on(cell: tuple[Agent, TrackVehicle, Master]) -> None:
+def test_pause_holds_the_robot_and_resume_goes_on(
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
+) -> None:
     _, vehicle, master = cell
     master.instant("startPause", "pause-1")
     master.until(lambda s: s["paused"] and status(s, "pause-1") == "FINISHED")
@@ -257,7 +157,7 @@ def test_pause_holds_the_robot_and_resume_goes_on(cell: tuple[Agent, TrackVehicl
 
 
 def test_a_malformed_order_is_reported_in_state_and_nothing_moves(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     _, vehicle, master = cell
     master.order("o6", 0, ["S", "J1", "X9"], released=3)  # X9 is not on the map
@@ -269,7 +169,7 @@ def test_a_malformed_order_is_reported_in_state_and_nothing_moves(
 
 
 def test_a_drop_without_a_point_asks_the_vehicle_and_a_failure_is_an_error(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     _, vehicle, master = cell
     master.order("o7", 0, ["S", "J1", "T1"], released=3, actions={"T1": [action("d7", "drop")]})
@@ -282,7 +182,7 @@ def test_a_drop_without_a_point_asks_the_vehicle_and_a_failure_is_an_error(
 
 
 def test_state_and_factsheet_on_request_and_visualization_at_10_hz(
-    cell: tuple[Agent, TrackVehicle, Master],
+    cell: tuple[Agent, TrackVehicle, ScriptedMaster],
 ) -> None:
     _, _, master = cell
     time.sleep(0.3)

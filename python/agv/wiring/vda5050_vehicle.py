@@ -1,0 +1,129 @@
+"""The mission as a VDA 5050 vehicle: the agent's node paths become the mission's legs (with a
+U-turn first when a leg starts behind the robot), `pick` and `drop` the mission's arm motions
+with the visual fix at the tape end, and a pause the mission's hold."""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+
+from agv.edge_client import Delivery, EdgeError
+from agv.hardware.interface import HardwareError
+from agv.map import CellMap, Leg, RouteError, leg_along, wrap_angle
+from agv.mission.job import JobResult, MissionRunner
+from agv.mission.placement import PlacementError
+from agv.mission.route_runner import follow_leg
+from agv.mission.states import MissionState
+from agv.mission.ticks import MissionAbortError
+from agv.vda5050.agent import VehicleError
+
+FAILURES = (MissionAbortError, EdgeError, PlacementError, HardwareError, RouteError)
+
+
+class MissionVehicle:
+    """One MissionRunner driven by a VDA 5050 agent instead of by its own jobs."""
+
+    def __init__(self, runner: MissionRunner, cell_map: CellMap) -> None:
+        self.runner, self.cell_map = runner, cell_map
+        self.journeys = 0
+        self.result = self._new_result()
+        self.last_leg: Leg | None = None
+        self.results: list[JobResult] = []
+        self._go = threading.Event()
+        self._go.set()
+        runner.set_hold(self._hold)
+
+    @property
+    def holding(self) -> bool:
+        """The gripper holds the object."""
+        return self.runner.holding
+
+    def _new_result(self) -> JobResult:
+        self.journeys += 1
+        return JobResult(index=self.journeys, started_s=self.runner.robot.clock.now_s())
+
+    def pose_mm(self) -> tuple[float, float, float]:
+        """Where the robot believes it is (its dead reckoning, fixed at the tape ends)."""
+        pose = self.runner.dr.pose
+        return pose.x_mm, pose.y_mm, pose.heading_rad
+
+    def speed_mm_s(self) -> float:
+        """The dead reckoning's forward speed."""
+        dr = self.runner.dr
+        return 0.5 * (dr._left_mm_s + dr._right_mm_s) * dr.grip
+
+    def drive(self, nodes: list[str], on_node: Callable[[str], bool]) -> None:
+        """Drive the leg through the nodes, turning round first if it starts behind us."""
+        try:
+            leg = leg_along(self.cell_map, nodes)
+            self._face(leg)
+            ctx = self.runner.context(self.result.index)
+            ctx.change(MissionState.FOLLOW, f"order: {' -> '.join(nodes)}")
+            self.runner.drive(follow_leg(ctx, leg), self.result)
+        except FAILURES as err:
+            self.runner.wheels.stop()
+            raise VehicleError(str(err)) from err
+        self.last_leg = leg
+        for node in nodes[1:]:
+            if not on_node(node):
+                return
+
+    def _face(self, leg: Leg) -> None:
+        """A U-turn when the leg starts more than 90 degrees from where the robot faces."""
+        start = leg.polyline_mm[1] - leg.polyline_mm[0]
+        heading = math.atan2(float(start[1]), float(start[0]))
+        if abs(wrap_angle(heading - self.runner.dr.pose.heading_rad)) > math.pi / 2:
+            self.runner.context(self.result.index).change(
+                MissionState.UTURN, f"turn round for {leg.end}"
+            )
+            self.runner.drive(self.runner._u_turn(heading), self.result)
+
+    def pick(self) -> None:
+        """Take the object (nothing to do if the gripper holds one already)."""
+        if self.runner.holding:
+            return
+        try:
+            self.runner.arm.pick(
+                self.runner.robot.arm, lambda: self.runner._pause_point(self.result)
+            )
+        except FAILURES as err:
+            raise VehicleError(str(err)) from err
+        self.runner.holding = True
+
+    def drop(self, point_mm: tuple[float, float] | None) -> tuple[float, float]:
+        """Place the object at the point, or where the edge server says for this terminal."""
+        leg = self.last_leg
+        if leg is None or leg.end not in self.cell_map.destinations.values():
+            raise VehicleError("drop: the robot is not at a destination's terminal")
+        destination = next(d for d, t in self.cell_map.destinations.items() if t == leg.end)
+        try:
+            delivery = self._delivery(destination, point_mm)
+            ctx = self.runner.context(self.result.index)
+            self.runner._accept(self.result, delivery)
+            self.runner._place(ctx, self.result, delivery, leg)
+            if self.result.creep_mm != 0.0:
+                self.runner.drive(self.runner._creep(-self.result.creep_mm), self.result)
+        except FAILURES as err:
+            raise VehicleError(str(err)) from err
+        finally:
+            self.results.append(self.result)
+            self.result = self._new_result()
+        return delivery.drop_point_x_mm, delivery.drop_point_y_mm
+
+    def _delivery(self, destination: int, point_mm: tuple[float, float] | None) -> Delivery:
+        if point_mm is not None:
+            return Delivery(destination, point_mm[0], point_mm[1], 0.0, 1.0, "from the order")
+        return self.runner.edge.delivery(destination=destination)
+
+    def set_paused(self, paused: bool) -> None:
+        """Hold every motion at its next safe point (the mission's hold), or go on."""
+        (self._go.clear if paused else self._go.set)()
+
+    def _hold(self) -> float:
+        if self._go.is_set():
+            return 0.0
+        started = self.runner.robot.clock.now_s()
+        self.runner.wheels.stop()
+        self._go.wait()
+        return self.runner.robot.clock.now_s() - started
