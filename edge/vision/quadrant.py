@@ -58,8 +58,13 @@ def _pair_score(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray) -> n
 
 def checker_peaks(score: np.ndarray, threshold: float, max_count: int) -> np.ndarray:
     """Local maxima (3 x 3) of the score above threshold, best first: (N, 2) x, y."""
-    peak = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= threshold)
-    ys, xs = np.nonzero(peak)
+    local_max = cv2.compare(score, cv2.dilate(score, np.ones((3, 3), np.uint8)), cv2.CMP_GE)
+    high = np.asarray(score >= threshold, np.uint8)
+    # row by row, as np.nonzero gives them (which is slow on a large mask with few peaks)
+    found = cv2.findNonZero(cv2.bitwise_and(local_max, high))
+    if found is None:
+        return np.zeros((0, 2))
+    xs, ys = found.reshape(-1, 2).T
     order = np.argsort(-score[ys, xs], kind="stable")[:max_count]
     return np.stack([xs[order], ys[order]], 1).astype(np.float64)
 
