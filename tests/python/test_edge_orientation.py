@@ -161,7 +161,7 @@ def test_a_fixed_side_overrides_the_tape(scene, upright) -> None:
 def test_paths_side_comes_from_the_environment_and_is_checked() -> None:
     assert EdgeConfig().paths_side == "auto"
     assert load_config(environ={"EDGE_PATHS_SIDE": "bottom"}).paths_side == "bottom"
-    with pytest.raises(ValueError, match="paths_side must be one of auto, top, bottom, not 'left'"):
+    with pytest.raises(ValueError, match="paths_side='left': must be one of auto, top, bottom"):
         load_config(environ={"EDGE_PATHS_SIDE": "left"})
 
 
