@@ -117,3 +117,59 @@ def test_the_camera_unit_runs_a_command_line_the_camera_server_accepts(
     assert argv[3:] == ["--backend", "picamera2", "--host", "0.0.0.0", "--port", "8000"]
     assert main(argv[3:]) == 2  # parsed; then no picamera2 on this machine
     assert "picamera2" in capsys.readouterr().err
+
+
+# The robot loop on the fake JETANK (fake buses, the GStreamer camera on videotestsrc), waiting
+# for an edge server that does not answer, when systemd stops the unit: SIGTERM.
+SIGTERM_CHILD = """
+import os, sys
+import serial, smbus2
+from agv.hardware.jetank import camera
+from agv.hardware.jetank.fake_i2c import FakeI2CBus
+from arm.fake_serial import FakeSerialPort
+real_exists = os.path.exists
+os.path.exists = lambda path: str(path) in ("/dev/i2c-1", "/dev/ttyTHS1") or real_exists(path)
+bus = FakeI2CBus()
+smbus2.SMBus = lambda number: bus
+serial.Serial = lambda *args, **kwargs: FakeSerialPort()
+camera.gstreamer_pipeline = lambda config: (
+    "videotestsrc is-live=true ! video/x-raw,width=300,height=300,framerate=30/1 ! "
+    "videoconvert ! video/x-raw,format=BGR ! appsink name=sink max-buffers=1 drop=true sync=false"
+)
+from agv.__main__ import main
+code = main(["--robot", "jetank", "--edge", "http://127.0.0.1:9", "--jobs", "1", "--out",
+             sys.argv[1], "--set", "edge_wait.total_s=60"])
+print("DUTIES", [bus.duty(0x60, channel) for channel in range(4)], flush=True)
+sys.exit(code)
+"""
+
+
+@pytest.mark.slow  # about 6 s: the robot loop starts on the fake JETANK, then is stopped
+def test_sigterm_stops_the_robot_loop_with_the_status_the_unit_counts_as_clean(
+    tmp_path: Path,
+) -> None:
+    import signal
+    import time
+
+    child = subprocess.Popen(
+        [sys.executable, "-c", SIGTERM_CHILD, str(tmp_path / "report")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert child.stdout is not None
+    lines = []
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # the loop is up once it asks the edge server
+        line = child.stdout.readline()
+        lines.append(line)
+        if line.startswith("job 1: asking the edge server") or not line:
+            break
+    time.sleep(1.0)
+    child.send_signal(signal.SIGTERM)
+    out, err = child.communicate(timeout=10)  # TimeoutStopSec=10
+    lines += out.splitlines()
+    unit = read_unit("agv-robot.service")
+    assert str(child.returncode) == one(unit, "Service", "SuccessExitStatus"), err[-2000:]
+    assert any(line.startswith("agv: terminated (SIGTERM)") for line in lines)
+    assert "DUTIES [0.0, 0.0, 0.0, 0.0]" in lines  # both motors released
