@@ -82,8 +82,40 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="override one config value, e.g. --set control.kp=1.2 (repeatable)",
     )
     p.add_argument("--verbose", action="store_true", help="log every state change")
+    add_vda5050_args(p)
     add_dashboard_args(p)
     return p.parse_args(argv)  # fmt: skip
+
+
+def add_vda5050_args(p: argparse.ArgumentParser) -> None:
+    """The --vda5050 options: serve a master control's orders instead of running jobs."""
+    g = p.add_argument_group("VDA 5050 (a master control sends the orders; see docs/fleet.md)")
+    g.add_argument(
+        "--vda5050",
+        metavar="URL",
+        help="connect to this MQTT broker (mqtt://HOST:PORT or "
+        "mqtts://HOST:PORT) and carry out its orders until Ctrl-C or SIGTERM",
+    )
+    g.add_argument(
+        "--serial",
+        metavar="NAME",
+        default="agv-1",
+        help="this robot's serial number and broker user (default agv-1)",
+    )
+    g.add_argument("--broker-credentials", metavar="FILE",
+                   help="file whose first line is the broker password (default: the "
+                   "AGV_MQTT_PASSWORD environment variable)")  # fmt: skip
+
+
+def vda5050_options(args: argparse.Namespace) -> Any:
+    """The VDA 5050 options, checked (ConfigError naming the option); None without --vda5050."""
+    if args.vda5050 is None:
+        return None
+    from agv.wiring.vda5050_run import Vda5050Options
+
+    options = Vda5050Options(args.vda5050, args.serial, args.broker_credentials)
+    options.check()
+    return options
 
 
 def add_dashboard_args(p: argparse.ArgumentParser) -> None:
@@ -196,12 +228,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = build_config(args)
         dashboard = dashboard_options(args)
+        vda5050 = vda5050_options(args)
+        if vda5050 is not None and dashboard is not None:
+            raise ConfigError("--vda5050 and --dashboard: choose one (the master shows the fleet)")
         preflight(config, dashboard)
     except ConfigError as error:
         return refuse(str(error))
     previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        return run_from_config(config, dashboard)
+        return run_from_config(config, dashboard, vda5050)
     finally:
         signal.signal(signal.SIGTERM, previous)
 
@@ -217,7 +252,7 @@ def say(message: str) -> None:
     print(message, flush=True)
 
 
-def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
+def run_from_config(config: AgvConfig, dashboard: Any = None, vda5050: Any = None) -> int:
     """Start what is needed, run the jobs, print the table and write the report (with a
     dashboard: serve it, wire it in, and keep serving afterwards)."""
     from agv.hardware.interface import HardwareError
@@ -240,6 +275,10 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
         if config.run.robot == "jetank":
             if not config.run.edge_url:
                 return refuse("--robot jetank needs --edge URL (the edge server on the network)")
+            if vda5050 is not None:
+                from agv.wiring.vda5050_run import serve_jetank
+
+                return serve_jetank(config, config.run.edge_url, vda5050, say)
             live = start_live(config, None, config.run.edge_url, dashboard)
             try:  # whatever the run raises, the dashboard stops serving
                 outcome = run_jetank(config, config.run.edge_url, say, live and live.attach)
@@ -255,6 +294,10 @@ def run_from_config(config: AgvConfig, dashboard: Any = None) -> int:
             ) as system:  # fmt: skip
                 say(f"agv: camera server {system.camera_url}, edge server {system.edge_url}")
                 assert system.world is not None
+                if vda5050 is not None:
+                    from agv.wiring.vda5050_run import serve_sim
+
+                    return serve_sim(config, system.world, system.edge_url, vda5050, say)
                 live = start_live(config, system.world.cell_map, system.edge_url, dashboard)
                 try:  # whatever the run raises, the dashboard stops serving
                     attach = live and live.attach

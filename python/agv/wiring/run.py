@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -127,23 +128,10 @@ def run_jetank(
     live: LiveHook | None = None,
 ) -> RunOutcome:
     """Jobs on the real JETANK: newest-frame reader thread and a watchdog thread."""
-    from agv.hardware.jetank.backend import make_jetank_robot
-
-    cell_map = load_map(config.run.map_path or default_map_path())
-    planner = ArmPlanner(config.arm, config.placement)
-    robot = make_jetank_robot(config.jetank, config.arm, progress)
-    reader = LatestFrameReader(robot.camera, config.control.stale_frame_s)
-    period_s = 1.0 / config.control.rate_hz
     started_s = time.perf_counter()
     jobs: list[JobReport] = []
     served: set[int] = set()
-    runner: MissionRunner | None = None
-    try:  # from here on the robot is open: whatever fails, its motors and buses are closed
-        runner = make_runner(
-            robot, config, cell_map, edge_url, planner, lambda t: reader.latest(t, period_s)
-        )
-        runner.wheels.start(config.watchdog.poll_period_s)
-        reader.start()
+    with jetank_runner(config, edge_url, progress) as runner:
         go = live is None or live(runner, None)
         for index in range(1, config.run.jobs + 1 if go else 1):
             progress(f"job {index}: asking the edge server")
@@ -154,13 +142,36 @@ def run_jetank(
                 break
             if result.destination is not None:
                 served.add(result.destination)
+    wall_s = time.perf_counter() - started_s
+    return RunOutcome(jobs, runner.cell_map, runner, wall_s, wall_s)
+
+
+@contextmanager
+def jetank_runner(
+    config: AgvConfig, edge_url: str, progress: Callable[[str], None]
+) -> Iterator[MissionRunner]:
+    """A mission runner on the open JETANK, its camera reader and watchdog running; whatever
+    happens inside, its motors and buses are closed at the end."""
+    from agv.hardware.jetank.backend import make_jetank_robot
+
+    cell_map = load_map(config.run.map_path or default_map_path())
+    planner = ArmPlanner(config.arm, config.placement)
+    robot = make_jetank_robot(config.jetank, config.arm, progress)
+    reader = LatestFrameReader(robot.camera, config.control.stale_frame_s)
+    period_s = 1.0 / config.control.rate_hz
+    runner: MissionRunner | None = None
+    try:
+        runner = make_runner(
+            robot, config, cell_map, edge_url, planner, lambda t: reader.latest(t, period_s)
+        )
+        runner.wheels.start(config.watchdog.poll_period_s)
+        reader.start()
+        yield runner
     finally:
         reader.stop()
         if runner is not None:
             runner.wheels.close()
         robot.close()
-    wall_s = time.perf_counter() - started_s
-    return RunOutcome(jobs, cell_map, runner, wall_s, wall_s)
 
 
 def sim_config_for(config: AgvConfig) -> AgvConfig:
