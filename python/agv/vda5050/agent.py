@@ -29,7 +29,9 @@ class VehicleError(RuntimeError):
 class Vehicle(Protocol):
     """What the agent needs of a robot (the simulated one or the JETANK)."""
 
-    holding: bool
+    @property
+    def holding(self) -> bool:
+        """The gripper holds the object."""
 
     def pose_mm(self) -> tuple[float, float, float]:
         """x_mm, y_mm, heading_rad in the cell frame."""
