@@ -10,13 +10,42 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
+from edge.config import ConfigError, load_config
 from edge.serve.gunicorn_errors import install_json_errors
 
+
+def _stop(message: str) -> None:
+    """One line on stderr and exit code 2, before any worker starts (as python -m edge)."""
+    sys.stderr.write(f"edge server cannot start: {message}\n")
+    sys.exit(2)  # SystemExit passes through gunicorn's loading of this file
+
+
+def _workers() -> int:
+    """EDGE_WORKERS, a whole number of at least 1."""
+    raw = os.environ.get("EDGE_WORKERS", "2")
+    if not raw.strip().isdigit() or int(raw) < 1:
+        _stop(f"environment EDGE_WORKERS={raw!r}: must be an integer >= 1")
+    return int(raw)
+
+
+def _check_config() -> None:
+    """The configuration the workers will load: a bad value stops the server here, in one
+    line, instead of a traceback in every worker."""
+    named = os.environ.get("EDGE_CONFIG")
+    if named and not Path(named).is_file():
+        _stop(f"EDGE_CONFIG={named!r}: no such file")
+    try:
+        load_config(named or None)
+    except ConfigError as exc:
+        _stop(str(exc))
+
+
 bind = os.environ.get("EDGE_BIND", "127.0.0.1:8080")  # loopback unless told otherwise
-workers = int(os.environ.get("EDGE_WORKERS", "2"))
+workers = _workers()
 worker_class = "sync"
 timeout = 30  # a request takes ~0.2 s; a worker silent for 30 s is killed and replaced
 graceful_timeout = 10
@@ -29,6 +58,7 @@ limit_request_field_size = 8190
 os.environ.setdefault("EDGE_TORCH_THREADS", "1")
 os.environ.setdefault("EDGE_OPENCV_THREADS", "1")
 os.environ.setdefault("EDGE_DESTINATION_THREADS", "1")
+_check_config()
 
 install_json_errors()
 

@@ -5,6 +5,9 @@ allowed; `python -m edge` then exits 2 before anything starts. And the command l
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -214,3 +217,28 @@ def test_metrics_of_a_model_that_finds_nothing_have_no_stand_in_values() -> None
     m = evaluate(Blind(), torch.zeros(2, 1, 64, 64), y)  # type: ignore[arg-type]
     assert m["test_marker_recall"] == 0.0 and m["test_markers_found"] == 0.0
     assert "test_centre_error_px_mean" not in m and -1.0 not in m.values()
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "named"),
+    [
+        ("EDGE_MAX_IMAGE_BYTES", "lots", "max_image_bytes='lots': must be an integer >= 1"),
+        ("EDGE_WORKERS", "two", "EDGE_WORKERS='two': must be an integer >= 1"),
+        ("EDGE_CONFIG", "missing.yaml", "EDGE_CONFIG='missing.yaml': no such file"),
+    ],
+)
+def test_gunicorn_stops_in_one_line_before_any_worker(
+    tmp_path: Path, name: str, value: str, named: str
+) -> None:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("EDGE_")}
+    done = subprocess.run(
+        [str(Path(sys.executable).parent / "gunicorn"), "-c", "python:edge.serve.gunicorn_conf",
+         "edge:create_app()"],
+        env={**env, name: value, "EDGE_BIND": "127.0.0.1:0"},
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().count("\n") == 0 and named in done.stderr, done.stderr
