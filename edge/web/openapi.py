@@ -168,7 +168,21 @@ _REQUESTS = {
                         "type": "integer",
                         "description": "the server process that served it: the log is shared "
                         "by all the workers of one gunicorn server",
-                    }
+                    },
+                    "method": {
+                        "type": "string",
+                        "description": "a request refused before the computation only",
+                    },
+                    "status": {
+                        "type": "integer",
+                        "description": "a request refused before the computation only: its "
+                        "HTTP status (400 bad_parameter, camera_not_allowed; 404; 414; 415 ...)",
+                    },
+                    "query_string": {
+                        "type": "string",
+                        "description": "a request refused before the computation only: the "
+                        "query string as sent (at most 300 characters); its query is null",
+                    },
                 },
             },
         }
