@@ -91,7 +91,7 @@ def test_missing_parts_are_refused_in_one_line_each(
     port = FakeSerialPort()
     port.muted.add(3)
     robot = FakeRobot(i2c=FakeI2CBus(addresses=()), port=port)
-    robot.camera_pipeline = "filesrc location=/no/camera ! rawvideoparse ! " + APPSINK
+    robot.camera_pipeline = "filesrc name=sensor location=/no/camera ! rawvideoparse ! " + APPSINK
     code, lines = run(robot, tmp_path, capsys)
     assert code == 1
     assert lines[0] == (
@@ -106,7 +106,7 @@ def test_missing_parts_are_refused_in_one_line_each(
     assert len([line for line in servo_lines if line.endswith(", ok")]) == 4
     assert robot.port.position(3) == 512  # never moved
     assert (
-        lines[-2] == "camera: refused: camera pipeline did not start: filesrc0: Resource not found."
+        lines[-2] == "camera: refused: camera pipeline did not start: sensor: Resource not found."
     )
     assert lines[-1] == "hardware check: 0 of 3 parts ok"
     assert robot.pulses == []  # no motor was driven

@@ -69,9 +69,9 @@ def test_a_slow_reader_gets_the_newest_frame_not_a_queue() -> None:
 
 
 def test_a_source_that_fails_while_streaming_is_a_hardware_error_naming_it() -> None:
-    camera = GstPipelineCamera(live_source(extra="identity error-after=5 ! "))
+    camera = GstPipelineCamera(live_source(extra="identity name=fault error-after=5 ! "))
     try:
-        with pytest.raises(HardwareError, match=r"after [1-5] frames: identity0: Failed after"):
+        with pytest.raises(HardwareError, match=r"after [1-5] frames: fault: Failed after"):
             for _ in range(10):
                 camera.read()
     finally:
@@ -79,8 +79,8 @@ def test_a_source_that_fails_while_streaming_is_a_hardware_error_naming_it() -> 
 
 
 def test_a_source_that_cannot_open_fails_at_start() -> None:
-    description = "filesrc location=/no/such/camera ! rawvideoparse ! " + BGR
-    with pytest.raises(HardwareError, match="did not start: filesrc0: Resource not found"):
+    description = "filesrc name=sensor location=/no/such/camera ! rawvideoparse ! " + BGR
+    with pytest.raises(HardwareError, match="did not start: sensor: Resource not found"):
         GstPipelineCamera(description)
 
 
