@@ -21,7 +21,7 @@ from edge.vision.markers import detect_markers
 from edge.vision.model import WEIGHTS_PATH, MarkerUNet, load_model, save_model
 from edge.vision.normalise import normalise_gray, reduced_gray
 from edge.vision.quadrant import checker_score, quadrant_candidates, ring_scores
-from edge.vision.saddle import refine_saddle, saddle_score
+from edge.vision.saddle import corner_in_window, refine_saddle, saddle_score
 
 CFG = EdgeConfig()
 
@@ -124,6 +124,23 @@ def test_saddle_score_rejects_an_edge_and_a_plain_blob() -> None:
     cv2.circle(blob, (50, 50), 20, 20, -1)
     assert saddle_score(edge.astype(np.float32), 50, 50, 15) == 0.0
     assert saddle_score(blob.astype(np.float32), 50, 50, 15) < 0.1
+
+
+def test_corner_in_window_finds_a_covered_marker_not_a_flat_patch_or_an_edge() -> None:
+    """corner_in_window: a marker whose lower half a finger covers up to just below the centre
+    still has its corner where the quadrants meet; a flat patch and a straight edge have none."""
+    centre = (100.3, 99.6)
+    img = cv2.GaussianBlur(_supersampled_marker(centre, 30, 20), (0, 0), 1.0).astype(np.float32)
+    covered = img.copy()
+    covered[int(centre[1]) + 3 :, 60:140] = 150.0  # the finger: uniform, from 3 px below
+    found = corner_in_window(covered.astype(np.uint8), centre[0] + 2.0, centre[1] - 1.5, 30)
+    assert found is not None
+    assert np.hypot(found[0] - centre[0], found[1] - centre[1]) < 0.5
+    flat = np.full((200, 200), 120, np.uint8)
+    edge = flat.copy()
+    edge[:, 100:] = 20
+    assert corner_in_window(flat, 100.0, 100.0, 30) is None
+    assert corner_in_window(edge, 100.0, 100.0, 30) is None
 
 
 def _projected_layout(seed: int) -> np.ndarray:
