@@ -49,6 +49,7 @@ LAYER_TABLE = """
     agv.__main__         agv.config agv.dashboard agv.hardware agv.map agv.report agv.wiring
     # the fleet's master control, beside the robot loop
     agv.fleet            agv.map agv.vda5050 agv.edge_client
+    agv.fleet.dashboard  agv.fleet agv.map agv.vda5050
     # the edge server knows nothing of agv or arm; edge/__init__.py: create_app
     edge.errors
     edge.config

@@ -9,6 +9,7 @@ robot in a spur with nothing to do drives back to the source when it is free."""
 
 from __future__ import annotations
 
+import copy
 import logging
 import threading
 import time
@@ -74,6 +75,8 @@ class RobotView:
     waits: int = 0  # times a release was held back by another robot
     seen_stopped: bool = True
     states: int = 0
+    connection: str = ""  # the last connectionState (ONLINE, OFFLINE, CONNECTIONBROKEN)
+    last_state: dict[str, Any] | None = None  # the newest state message, as it arrived
 
 
 class Master:
@@ -98,6 +101,7 @@ class Master:
         self.headers = {s: Headers(s) for s in starts}
         self.reserved: dict[int, str] = {}  # destination -> robot delivering there
         self.deadlocks = 0
+        self.started_s = clock()
         self._lock = threading.RLock()
         self._changed = threading.Event()
         self._journeys = 0
@@ -119,6 +123,7 @@ class Master:
             if view is None:
                 return
             view.online = message["connectionState"] == "ONLINE"
+            view.connection = message["connectionState"]
             if message["connectionState"] == "CONNECTIONBROKEN":
                 view.seen_stopped = False
                 self._requeue(view, "connection broken")
@@ -131,6 +136,7 @@ class Master:
             if view is None:
                 return
             view.states += 1
+            view.last_state = message
             view.online = True
             view.driving = message["driving"]
             view.holding = bool(message["loads"])
@@ -178,6 +184,60 @@ class Master:
         )
         view.job = None
         LOG.warning("job %d taken from %s: %s", job.index, view.serial, why)
+
+    # -- reading -----------------------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, Any]:
+        """Robots, jobs, reservations and deadlocks as plain data (copies), read under the lock;
+        times are the clock's seconds since the master was made."""
+        with self._lock:
+            return {
+                "clock_s": self.clock() - self.started_s,
+                "robots": [self._robot_snapshot(v) for v in self.robots.values()],
+                "jobs": [self._job_snapshot(j) for j in self.jobs],
+                "reserved": dict(self.reserved),
+                "deadlocks": self.deadlocks,
+                "done": self.done(),
+            }
+
+    def _robot_snapshot(self, view: RobotView) -> dict[str, Any]:
+        journey, traffic = view.journey, self.traffic.robots.get(view.serial)
+        return {
+            "serial": view.serial,
+            "online": view.online,
+            "connection": view.connection,
+            "last_node": view.last_node,
+            "driving": view.driving,
+            "holding": view.holding,
+            "waits": view.waits,
+            "states": view.states,
+            "job": view.job.index if view.job else None,
+            "journey": None
+            if journey is None
+            else {
+                "order_id": journey.order_id,
+                "path": list(journey.path),
+                "released_to": journey.released_to,
+                "update_id": journey.update_id,
+            },
+            "held": list(traffic.held) if traffic else [],
+            "waiting_for": sorted(self.traffic.blocked_by(view.serial)) if traffic else [],
+            "last_state": copy.deepcopy(view.last_state),
+        }
+
+    def _job_snapshot(self, job: FleetJob) -> dict[str, Any]:
+        queued, delivered = job.status is JobStatus.QUEUED, job.status is JobStatus.DELIVERED
+        return {
+            "index": job.index,
+            "status": job.status.value,
+            "robot": job.robot,
+            "destination": job.destination,
+            "drop_point_mm": list(job.drop_point_mm) if job.drop_point_mm else None,
+            "assigned_s": None if queued else job.assigned_s - self.started_s,
+            "delivered_s": job.delivered_s - self.started_s if delivered else None,
+            "reason": job.reason,
+            "attempts": job.attempts,
+        }
 
     # -- decisions ---------------------------------------------------------------------------
 
