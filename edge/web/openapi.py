@@ -251,11 +251,22 @@ _UPLOAD = {
 _ALL_ERRORS = (400, 401, 404, 413, 414, 422, 502, 504)
 _HEALTH = {
     "type": "object",
-    "required": ["status", "model_channels", "camera_url"],
+    "required": ["status", "model_channels", "camera_url", "layout"],
     "properties": {
         "status": {"type": "string", "enum": ["ok"]},
         "model_channels": {"type": "array", "items": {"type": "integer"}},
         "camera_url": {"type": "string"},
+        "layout": {
+            "type": "object",
+            "description": "the cell layout this server assumes (a robot checks it against its map)",
+            "required": ["marker_spacing_mm", "marker_columns", "marker_radius_mm", "destinations"],
+            "properties": {
+                "marker_spacing_mm": {"type": "number"},
+                "marker_columns": {"type": "integer"},
+                "marker_radius_mm": {"type": "number"},
+                "destinations": {"type": "integer"},
+            },
+        },
     },
 }
 _SECURITY_SCHEMES = {
