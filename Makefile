@@ -13,7 +13,8 @@ CTEST_DIR   := build/ctest
 # videotestsrc; libgirepository1.0-dev, libcairo2-dev, pkg-config: pip builds PyGObject against them.
 APT_PACKAGES := libopencv-dev libeigen3-dev libgtest-dev cmake g++ make chromium chromium-driver \
                 mosquitto gstreamer1.0-tools gstreamer1.0-plugins-base gstreamer1.0-plugins-good \
-                gir1.2-gstreamer-1.0 libgirepository1.0-dev libcairo2-dev pkg-config
+                gir1.2-gstreamer-1.0 libgirepository1.0-dev libcairo2-dev pkg-config \
+                systemd
 CPP_SOURCES := $(shell find cpp -name '*.cpp' -o -name '*.hpp' 2>/dev/null) CMakeLists.txt
 CPP_TESTS   := $(shell find tests/cpp examples/cpp -name '*.cpp' -o -name '*.hpp' 2>/dev/null)
 JOBS        ?= 2
