@@ -241,6 +241,8 @@ def test_heavy_slip_with_the_old_window_acts_on_dead_reckoning_and_aborts() -> N
     slip = DriveConfig(slip=0.25, speed_noise=0.02, yaw_noise_rad_s=0.01)
     world = SimWorld(None, seed=4, config=SimConfig(drive=slip))
     old = apply_overrides(AgvConfig(), ["junction.slip_allowance=0"])
-    with pytest.raises(MissionAbortError, match="turn at J1 did not find the branch line"):
+    # short of J1 no branch shows: the turn closes on the dead reckoning (blind_close_frames),
+    # then no line comes and the search gives up
+    with pytest.raises(MissionAbortError, match="line lost near .* searched"):
         drive_leg(world, old, destination=1)
     assert world.pose.x_mm < 140.0 - 100.0  # turned well short of J1

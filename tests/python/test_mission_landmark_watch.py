@@ -47,6 +47,16 @@ def test_junction_shows_only_the_exit_the_action_needs() -> None:
     assert not junction_shows(lost, Action.LEFT)
 
 
+def test_a_junction_with_an_exit_the_map_has_not_there_is_not_it() -> None:
+    """A dark band across the whole view (a shadow's edge, a flicker band) shows both exits:
+    at a T with only a right branch that is not the junction."""
+    both = observation(left=True, right=True)
+    assert not junction_shows(both, Action.RIGHT, (Action.STRAIGHT, Action.RIGHT))
+    assert junction_shows(both, Action.RIGHT, (Action.LEFT, Action.RIGHT))
+    assert junction_shows(observation(right=True), Action.RIGHT, (Action.STRAIGHT, Action.RIGHT))
+    assert not junction_shows(both, Action.STRAIGHT, (Action.STRAIGHT, Action.RIGHT))
+
+
 def test_a_junction_is_confirmed_on_the_third_frame_with_its_first_sight() -> None:
     watch = LandmarkWatch(LandmarkKind.junction(Action.LEFT, J), at_mm=500.0, window_mm=80.0)
     first_sight_s_mm = 500.0 - J.lookahead_mm
@@ -66,6 +76,24 @@ def test_a_junction_is_confirmed_on_the_third_frame_with_its_first_sight() -> No
     assert confirmed.since_mm == pytest.approx(10.0)
     s_mm = first_sight_s_mm + 5.0
     assert watch.update(tick(s_mm, observation(left=True)), s_mm, 100.0, 80.0) is None  # once
+
+
+def test_a_branch_that_loses_the_tape_contrast_is_a_shadow_not_the_junction() -> None:
+    """A shadow entering the view from the side shows as an exit, but its floor joins the dark
+    class: the contrast falls below 88 % of the plain tape's, and the run never confirms; the
+    same exit with the tape's contrast does."""
+    for contrast, confirmed in ((80.0, False), (98.0, True)):
+        watch = LandmarkWatch(LandmarkKind.junction(Action.RIGHT, J), 500.0, 80.0)
+        at = 500.0 - J.lookahead_mm
+        plain = observation()
+        plain.contrast = 100.0
+        for k in range(5):
+            watch.update(tick(at - 60.0 + k, plain), at - 60.0 + k, 90.0, 80.0)
+        assert watch.tape_contrast == pytest.approx(100.0)
+        exit_ = observation(right=True)
+        exit_.contrast = contrast
+        results = [watch.update(tick(at + k, exit_), at + k, 90.0, 80.0) for k in range(4)]
+        assert any(r is not None for r in results) == confirmed
 
 
 def test_a_missing_frame_breaks_a_junction_run_but_not_a_terminal_run() -> None:

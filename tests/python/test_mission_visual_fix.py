@@ -4,6 +4,7 @@ every named light condition, its refusals, and how it corrects the dead reckonin
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,7 +16,8 @@ from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.terminal_fix import apply_terminal_fix
 from agv.mission.visual_fix import NoFixError, TapeEndFixer, TapeView, fix_pose
 from agv.sim.config import SimConfig
-from agv.sim.light_conditions import CONDITIONS
+from agv.sim.light_conditions import CONDITIONS, light_condition
+from agv.sim.lighting import Lighting
 from agv.sim.world import SimWorld
 
 TERMINALS_X_MM = (140.0, 420.0, 700.0)  # the default map's straight branches end at y = -20
@@ -143,3 +145,18 @@ def test_the_terminal_fix_refuses_a_fix_far_from_the_dead_reckoning(
 def test_a_narrow_tape_width_is_refused(world: SimWorld) -> None:
     with pytest.raises(ValueError, match="tape_width_mm=5"):
         TapeEndFixer(world.config.onboard_camera, 5.0)
+
+
+def test_a_dark_shadow_edge_across_the_tape_end_does_not_move_the_end() -> None:
+    """The hard shadows of seed 5 at 30 % of the light: one's edge crosses T3's tape end, the
+    floor beside the end lies half in it. The end is where the edges stop (before: measured
+    against the floor beside the tape, the end moved 8.5 to 9.3 mm)."""
+    shadows = light_condition("hard_shadows", 5).lighting
+    dark = tuple(dataclasses.replace(cast, gain=0.3) for cast in shadows.casts)
+    world = SimWorld(None, seed=5, config=SimConfig(lighting=Lighting(casts=dark)))
+    fixer = TapeEndFixer(world.config.onboard_camera, world.cell_map.tape_width_mm)
+    for x_mm, y_mm, turned_deg in ((696.2, -123.5, -0.9), (695.4, -145.2, 2.38)):
+        world.set_pose(x_mm, y_mm, UP_RAD + math.radians(turned_deg))
+        view = fixer.measure(world.render_onboard())
+        fix = fix_pose(view, (700.0, END_Y_MM), UP_RAD)
+        assert math.hypot(fix.x_mm - x_mm, fix.y_mm - y_mm) < 0.5

@@ -18,7 +18,7 @@ from agv.mission.dead_reckoning import DeadReckoning, Pose
 from agv.mission.line_follow import LineFollower
 from agv.mission.observer import Hold, MissionObserver, SeenFrame, TickRecord
 from agv.mission.placement import ArmPlanner, PlacementError
-from agv.mission.route_runner import DriveContext, follow_leg, turned_since
+from agv.mission.route_runner import BLIND_CLOSE_FRAMES, DriveContext, follow_leg, turned_since
 from agv.mission.states import MissionState, StateLog
 from agv.mission.terminal_fix import FixRecord, apply_terminal_fix
 from agv.mission.ticks import STOP, Behaviour, MissionAbortError, TickInput, WheelCommand
@@ -30,6 +30,7 @@ from agv.vision import LineObservation, LinePipeline
 
 LOG = logging.getLogger("agv.mission")
 SEE_TAPE_MM = 30.0  # at a tape end, back up until the view shows this much tape for the fix
+FIX_ATTEMPTS = 3  # frames looked at for the fix, backing up between them
 
 
 class DeliverySource(Protocol):
@@ -281,6 +282,7 @@ class MissionRunner:
             self.config.turn,
             self.config.vehicle,
             turned_since(self.dr),
+            BLIND_CLOSE_FRAMES,
         )
         if not closed:
             raise MissionAbortError(
@@ -293,7 +295,7 @@ class MissionRunner:
         """Stand still, then correct the dead reckoning from the tape end seen in a fresh frame
         (mission/terminal_fix.py); with less than see_mm of tape in view, back up and look
         again. Without a usable frame the dead reckoning stays."""
-        for attempt in range(2):
+        for attempt in range(FIX_ATTEMPTS):
             self.drive(settle(2 * self.config.turn.settle_ticks), result)
             frame = self.frame_source(self.robot.clock.now_s())
             record = FixRecord(None, None, None, "no frame")
@@ -302,12 +304,15 @@ class MissionRunner:
                     self.fixer, frame.image_bgr, self.dr, leg, self.config.vehicle
                 )
             result.visual_fixes.append(record)
-            if attempt or record.seen_mm >= see_mm or frame is None:
+            if attempt == FIX_ATTEMPTS - 1 or record.seen_mm >= see_mm or frame is None:
                 return
             self.drive(self._creep(record.seen_mm - see_mm), result)
 
     def _place(self, ctx: DriveContext, result: JobResult, delivery: Delivery, leg: Leg) -> None:
         self._fix_at_end(result, leg, SEE_TAPE_MM)
+        if not any(f.applied for f in result.visual_fixes):  # the wheels alone place cm off
+            why = "; ".join(f.refused for f in result.visual_fixes)
+            raise MissionAbortError(f"no visual fix at the tape end {leg.end} ({why}): object kept")
         target = (delivery.drop_point_x_mm, delivery.drop_point_y_mm)
         x_r, y_r = cell_to_robot(*target, self.dr.pose)
         creep_mm = self.arm.creep_wanted_mm(x_r, y_r)

@@ -19,22 +19,32 @@ from agv.vision import JunctionType, LineObservation
 @dataclass(frozen=True)
 class LandmarkKind:
     """What sets one kind of landmark apart: the frames that confirm it, how far ahead of the
-    track centre it is at first sight, what a frame of it shows, and whether a tick without an
-    observation breaks a run of sightings (gap_breaks_sight)."""
+    track centre it is at first sight, what a frame of it shows, whether a tick without an
+    observation breaks a run of sightings (gap_breaks_sight), and the least share of the plain
+    tape's contrast a sighting must keep (0: any; a shadow entering the view as an exit turns
+    shadowed floor dark, so the dark class's mean rises and the contrast falls)."""
 
     frames: int
     lookahead_mm: float
     shows: Callable[[LineObservation], bool]
     gap_breaks_sight: bool
+    contrast_share: float = 0.0
 
     @classmethod
-    def junction(cls, action: Action, junction: JunctionConfig) -> LandmarkKind:
-        """A junction with the exit that `action` takes (straight on: either side's)."""
+    def junction(
+        cls,
+        action: Action,
+        junction: JunctionConfig,
+        branches: tuple[Action, ...] = (Action.LEFT, Action.RIGHT),
+    ) -> LandmarkKind:
+        """A junction with the exit that `action` takes (straight on: either side's), and no
+        side exit that the map's `branches` do not have there."""
         return cls(
             junction.debounce_frames,
             junction.lookahead_mm,
-            lambda observation: junction_shows(observation, action),
+            lambda observation: junction_shows(observation, action, branches),
             gap_breaks_sight=True,
+            contrast_share=JUNCTION_CONTRAST_SHARE,
         )
 
     @classmethod
@@ -48,9 +58,19 @@ class LandmarkKind:
         )
 
 
-def junction_shows(observation: LineObservation, action: Action) -> bool:
-    """The frame shows a junction that has the exit the planned action needs."""
+def junction_shows(
+    observation: LineObservation,
+    action: Action,
+    branches: tuple[Action, ...] = (Action.LEFT, Action.RIGHT),
+) -> bool:
+    """The frame shows a junction that has the exit the planned action needs, and no exit on a
+    side where the map has none (a dark band across the whole view, e.g. a shadow or a
+    flicker band, shows both)."""
     if not observation.path_found or observation.junction == JunctionType.none:
+        return False
+    if observation.left_exit and Action.LEFT not in branches:
+        return False
+    if observation.right_exit and Action.RIGHT not in branches:
         return False
     if action == Action.LEFT:
         return bool(observation.left_exit)
@@ -74,6 +94,10 @@ class Sighting:
         return self.confirmed_travelled_mm - self.first_travelled_mm
 
 
+JUNCTION_CONTRAST_SHARE = 0.88  # a real branch is tape: its view keeps the tape's contrast
+CONTRAST_WEIGHT = 0.2  # each plain-tape frame's weight in the running contrast
+
+
 class LandmarkWatch:
     """Watches for one landmark at arc position at_mm of the leg, tick by tick.
 
@@ -89,6 +113,7 @@ class LandmarkWatch:
         self.to_go_mm = math.inf  # from the track centre to the landmark, at the last tick
         self.in_window = False
         self.seen = False  # the last tick's frame showed it, inside the window
+        self.tape_contrast: float | None = None  # running mean over frames of plain tape
 
     @property
     def ahead_mm(self) -> float:
@@ -108,7 +133,10 @@ class LandmarkWatch:
         observation = tick.observation
         self.to_go_mm = self.at_mm - s_mm
         self.in_window = -far_mm <= self.ahead_mm <= self.window_mm
-        self.seen = self.in_window and observation is not None and self.kind.shows(observation)
+        keeps = observation is not None and self._keeps_contrast(observation)
+        self.seen = (
+            self.in_window and observation is not None and keeps and self.kind.shows(observation)
+        )
         if self.seen and self._first is None:
             self._first = (tick.travelled_mm, speed_mm_s)
         elif not self.seen and (self.kind.gap_breaks_sight or observation is not None):
@@ -116,6 +144,18 @@ class LandmarkWatch:
         if self._debounce.update(self.seen) and self._first is not None:
             return Sighting(self._first[0], self._first[1], tick.travelled_mm)
         return None
+
+    def _keeps_contrast(self, observation: LineObservation) -> bool:
+        """Learn the plain tape's contrast from a frame without a junction; a frame with one
+        must keep contrast_share of it."""
+        plain = observation.path_found and observation.junction == JunctionType.none
+        if plain:
+            c = float(observation.contrast)
+            mean = self.tape_contrast
+            self.tape_contrast = c if mean is None else mean + CONTRAST_WEIGHT * (c - mean)
+            return True
+        mean = self.tape_contrast
+        return mean is None or float(observation.contrast) >= self.kind.contrast_share * mean
 
     def left_behind(self, margin_mm: float) -> bool:
         """The robot is more than margin_mm past the landmark's first sight."""

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from agv.config import AgvConfig, ControlConfig, JunctionConfig, VehicleConfig
-from agv.map import Action, Leg, RouteStep, wrap_angle
+from agv.map import Action, Leg, RouteStep, cell_to_robot, wrap_angle
 from agv.mission.curve_reference import CurveReference
 from agv.mission.dead_reckoning import DeadReckoning
 from agv.mission.junction_debounce import slip_extra_mm
@@ -31,6 +31,12 @@ from agv.mission.ticks import (
     frame_overdue,
 )
 from agv.mission.turns import search_line, settle, turn_to_line
+from agv.vision import LineObservation
+
+UNUSABLE_MAX_MM = 400.0  # the longest stretch of all-dark views driven through on the map
+BLIND_CLOSE_FRAMES = 3  # frames without a path that close a turn the dead reckoning completed
+DEPARTURE_MM = 40.0  # the dead reckoning this far off the leg's tape: the line is not the tape
+RETURNED_MM = 10.0  # ... and back on it this close
 
 
 @dataclass(frozen=True)
@@ -134,6 +140,8 @@ class _Follow:
         self.curve = curve
         self.lost_frames = 0
         self.command: WheelCommand = STAND_AND_LOOK
+        self.unusable_from_mm: float | None = None  # travel where the view went all dark
+        self.departed = False  # steering back to the map's tape (see _departed)
 
     def step(self, tick: TickInput, speed_mm_s: float, s_mm: float = 0.0) -> bool:
         """Update self.command (s_mm: the arc position on the leg); False when the line has
@@ -144,10 +152,16 @@ class _Follow:
             self._stand_for_the_camera(tick, control)
             return True
         if not obs.path_found:
+            if self._drive_through(tick, obs):
+                return True
             self.lost_frames += 1
             self.command = self.ctx.follower.straight(control.creep_speed_mm_s)
             return self.lost_frames < self.ctx.config.line_lost.lost_frames
         self.lost_frames = 0
+        self.unusable_from_mm = None
+        if self._departed():  # the "line" led away from the map's tape: a shadow's edge
+            self.command = self._map_command(tick)
+            return True
         reference, curvature = 0.0, 0.0
         if self.curve is not None:
             reference = self.curve.expected_error(s_mm)
@@ -160,6 +174,48 @@ class _Follow:
             on_tape = nearest_on_polyline(self.leg.polyline_mm, pose.x_mm, pose.y_mm)
             self.ctx.dr.pull_toward(*on_tape, control.snap_gain_per_tick)
         return True
+
+    def _drive_through(self, tick: TickInput, obs: LineObservation) -> bool:
+        """A view darker than any path with two clear light levels (a hard shadow across it;
+        bare floor in a tape gap has no such contrast) says nothing of the line: the tape runs
+        on as the map has it, so follow the map's line by the dead reckoning at the approach
+        speed until the path shows again, for at most UNUSABLE_MAX_MM; True while so."""
+        line = self.ctx.config.line
+        all_dark = obs.coverage >= line.max_dark_fraction and obs.contrast >= line.min_contrast
+        if self.leg is None or (self.unusable_from_mm is None and not all_dark):
+            return False  # (once under way, any view without the path: the shadow's edge)
+        if self.unusable_from_mm is None:
+            self.unusable_from_mm = tick.travelled_mm
+        if tick.travelled_mm - self.unusable_from_mm > UNUSABLE_MAX_MM:
+            return False
+        self.command = self._map_command(tick)
+        return True
+
+    def _departed(self) -> bool:
+        """The dead reckoning has left the leg's tape by DEPARTURE_MM (and not yet come back
+        within RETURNED_MM): what the camera follows there is not the tape."""
+        if self.leg is None:
+            return False
+        pose = self.ctx.dr.pose
+        x_mm, y_mm, _ = nearest_on_polyline(self.leg.polyline_mm, pose.x_mm, pose.y_mm)
+        off_mm = math.hypot(x_mm - pose.x_mm, y_mm - pose.y_mm)
+        self.departed = off_mm > (RETURNED_MM if self.departed else DEPARTURE_MM)
+        return self.departed
+
+    def _map_command(self, tick: TickInput) -> WheelCommand:
+        """Steer at the approach speed toward the leg's line as the map and the dead reckoning
+        say it lies: the error the tape would show from a point curve_lookahead_mm along it."""
+        assert self.leg is not None
+        control = self.ctx.config.control
+        pose = self.ctx.dr.pose
+        x_mm, y_mm, heading = nearest_on_polyline(self.leg.polyline_mm, pose.x_mm, pose.y_mm)
+        ahead_mm = control.curve_lookahead_mm
+        ahead = (x_mm + ahead_mm * math.cos(heading), y_mm + ahead_mm * math.sin(heading))
+        _, left_mm = cell_to_robot(*ahead, pose)
+        error = -left_mm / control.curve_lateral_mm_per_error
+        return self.ctx.follower.command(
+            max(-1.0, min(1.0, error)), control.approach_speed_mm_s, tick.dt_s
+        )
 
     def _stand_for_the_camera(self, tick: TickInput, control: ControlConfig) -> None:
         """No frame: stand (and look) before the drive loop's frame timeout would pass (a
@@ -201,7 +257,8 @@ def _to_junction(ctx: DriveContext, guide: LegGuide, step: RouteStep, fix: MapFi
     """Follow the line until the junction is confirmed (or passed by dead reckoning); returns
     the map fix after it (the junction's, or the one before when it went unseen)."""
     j = ctx.config.junction
-    watch = LandmarkWatch(LandmarkKind.junction(step.action, j), step.distance_mm, j.window_mm)
+    kind = LandmarkKind.junction(step.action, j, step.branches)
+    watch = LandmarkWatch(kind, step.distance_mm, j.window_mm)
     follow = _Follow(ctx, guide.leg, guide.reference)
     room_mm = slip_room_mm(j, guide.leg, step)
     while True:
@@ -318,7 +375,9 @@ def _turn_at(ctx: DriveContext, step: RouteStep) -> Behaviour:
     yield from _drive_onto(ctx, step)
     angle_rad = wrap_angle(step.heading_out_rad - step.heading_in_rad)
     ctx.change(MissionState.TURN, f"turning {math.degrees(angle_rad):+.0f} deg at {step.junction}")
-    closed, _ = yield from turn_to_line(angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr))
+    closed, _ = yield from turn_to_line(
+        angle_rad, cfg.turn, cfg.vehicle, turned_since(ctx.dr), BLIND_CLOSE_FRAMES
+    )
     if not closed:
         raise MissionAbortError(f"turn at {step.junction} did not find the branch line")
     # position: the turn was in place on the junction; heading: the turn may have closed a little

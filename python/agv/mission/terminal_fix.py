@@ -15,7 +15,7 @@ from agv.map import Leg, wrap_angle
 from agv.mission.dead_reckoning import DeadReckoning
 from agv.mission.visual_fix import NoFixError, PoseFix, TapeEndFixer, fix_pose
 
-MAX_CORRECTION_MM = 90.0  # a fix farther than this from the dead reckoning is not believed
+MAX_CORRECTION_MM = 160.0  # a fix farther than this from the dead reckoning is not believed
 MAX_TURN_RAD = math.radians(10.0)  # ... nor one turned more than this from it
 MAX_RESIDUAL_MM = 0.6  # the edge rows must lie this close to one line
 SAME_TAPE_MM = 15.0  # an anchor this close to the tape's line lies on the same straight tape

@@ -32,6 +32,7 @@ def turn_to_line(
     turn: TurnConfig,
     vehicle: VehicleConfig,
     turned_rad: Callable[[], float],
+    blind_close_frames: int = 0,
 ) -> Behaviour:
     """Turn by angle_rad on a ruckig profile; the line closes the turn. Returns (closed, turned).
 
@@ -41,7 +42,9 @@ def turn_to_line(
     direction (or already past the axis). The first sighting (|error| <= reacquire_error_max)
     comes about 10 degrees early, since the camera looks ahead of the track centre.
     If the profile ends first, the turn goes on slowly until the dead reckoning has turned up
-    to search_extra_rad past the angle.
+    to search_extra_rad past the angle. With blind_close_frames > 0, once the dead reckoning has
+    turned the angle, that many frames in a row without any path (a hard shadow over the
+    view) close the turn too: the dead reckoning says where the line is.
     `closed` is False when the line never came back (the caller stops safely). The camera's
     silence is the drive loop's to notice (MissionRunner.drive), blind or looking.
     """
@@ -71,11 +74,16 @@ def turn_to_line(
     extra_rad = direction * (turned_rad() - angle_rad)
     budget_s = 3.0 * (turn.search_extra_rad - extra_rad) / turn.search_rate_rad_s
     searched_s = 0.0
+    blind = 0
     while extra_rad < turn.search_extra_rad and searched_s < budget_s:
         tick = yield command
         searched_s += tick.dt_s
         extra_rad = direction * (turned_rad() - angle_rad)
         if centred(tick.observation, direction, turn):
+            return True, angle_rad + direction * extra_rad
+        obs = tick.observation
+        blind = blind + 1 if obs is not None and not obs.path_found and extra_rad >= 0 else 0
+        if blind_close_frames > 0 and blind >= blind_close_frames:
             return True, angle_rad + direction * extra_rad
     return False, angle_rad + direction * extra_rad
 

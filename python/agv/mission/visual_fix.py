@@ -4,7 +4,7 @@ Method: the frame is resampled onto a top view of the floor ahead (inverse persp
 H. Mallot et al., Biological Cybernetics 64, 1991) through the known camera model; there the
 tape's two edges are located per row at the gradient's peak with a parabola (sub-pixel, as in
 Canny's detector) and fitted by one straight line (lateral offset and heading), and its square
-end is where the tape's brightness relative to the floor beside it crosses halfway to the floor's.
+end is where, past the last edge row, the tape's grey crosses halfway to the floor's just beyond.
 Everything is measured on the logarithm of the grey level: light multiplies, so a shadow, a spot
 or an exposure step only adds to it and leaves the tape's contrast to the floor as it is.
 """
@@ -29,10 +29,9 @@ WIDTH_TOLERANCE_MM = 3.5  # an edge pair this far from the tape's width is not t
 MIN_EDGE_LOG = 0.04  # least log-grey gradient per top-view pixel at an edge (3 % per 0.5 mm)
 MIN_ROWS = 8  # edge rows (8 mm of tape) needed for the line
 FIT_RESIDUAL_MM = 0.8  # rows farther than this from the line are dropped while fitting
-SIDE_GAP_MM = 3.0  # the floor beside the tape is sampled from this far outside its edges
-SIDE_WIDTH_MM = 8.0
-END_CLEAR_MM = 6.0  # the floor must go on this far past the end (not a shadow's edge)
 END_MARGIN_MM = 1.5  # edge rows this close to the end are left out of the line
+RUN_GAP_MM = 3.0  # edge rows further apart than this are no longer one run of tape
+MIN_END_STEP_LOG = 0.5  # the floor past the end is at least this much lighter (log) than tape
 
 
 class CameraModel(Protocol):
@@ -127,13 +126,14 @@ class TapeEndFixer:
         a, b, residual, used = _fit_line(rows_x, centres)
         if used < MIN_ROWS:
             raise NoFixError(f"only {used} edge rows agree on one line (need {MIN_ROWS})")
-        end_mm = self._end_along(log, a, b, float(rows_x[0]))
+        last_mm = _run_end_mm(rows_x[np.abs(centres - (a + b * rows_x)) < FIT_RESIDUAL_MM])
+        end_mm = self._end_near(log, a, b, last_mm)
         # the end's corners blur into the last rows' edges: the line again without them
         before_end = rows_x < end_mm - END_MARGIN_MM
         if before_end.sum() >= MIN_ROWS:
             rows_x, centres = rows_x[before_end], centres[before_end]
             a, b, residual, used = _fit_line(rows_x, centres)
-            end_mm = self._end_along(log, a, b, float(rows_x[0]))
+            end_mm = self._end_near(log, a, b, last_mm)
         return TapeView(end_mm, a, math.atan(b), residual, used, float(np.mean(rows_x)))
 
     def _edge_rows(self, log: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,39 +164,28 @@ class TapeEndFixer:
             c_mm.append(self.lateral_mm[0] + 0.5 * (left + right) * step)
         return np.asarray(x_mm), np.asarray(c_mm)
 
-    def _end_along(self, log: np.ndarray, a: float, b: float, first_x_mm: float) -> float:
-        """Where the tape ends along the line y = a + b x: its darkness against the floor beside
-        it first rises past halfway to the floor's (linear grey) for good."""
+    def _end_near(self, log: np.ndarray, a: float, b: float, last_mm: float) -> float:
+        """Where the tape ends along the line y = a + b x near its last edge row: the centre
+        strip's grey crosses halfway (linear) from the tape's just before to the floor's just
+        after, both measured there, in the same light (a shadow's edge across the tape end
+        leaves them both to one side)."""
         step = TOP_MM_PER_PX
-        half_w = 0.5 * self.tape_width_mm
-        lateral = self.lateral_mm
-        rows = np.arange(log.shape[0])
-        centre_y = a + b * self.forward_mm
-        d = lateral[None, :] - centre_y[:, None]
-        core = np.abs(d) <= 0.3 * self.tape_width_mm
-        side = (np.abs(d) >= half_w + SIDE_GAP_MM) & (
-            np.abs(d) <= half_w + SIDE_GAP_MM + SIDE_WIDTH_MM
-        )
-        inner = _masked_mean(log, core)
-        outer = _masked_mean(log, side)
-        contrast = inner - outer  # about log(tape / floor) on the tape, about 0 past its end
-        ok = np.asarray(self._rows_inside & np.isfinite(contrast), dtype=bool)
-        start = int((first_x_mm - self.forward_mm[0]) / step)
-        on_tape = contrast[start : start + int(8.0 / step)]
-        on_tape = on_tape[np.isfinite(on_tape)]
-        if len(on_tape) == 0:
-            raise NoFixError("no tape under the fitted line")
-        level = float(np.median(on_tape))
-        if level > -0.4:
-            raise NoFixError(f"the tape is hardly darker than the floor (log contrast {level:.2f})")
-        cross = math.log(0.5 * (1.0 + math.exp(level)))
-        clear = int(END_CLEAR_MM / step)
-        above = np.asarray(ok & (contrast > cross), dtype=bool)
-        for r in rows[start + 1 : len(rows) - clear]:
-            if above[r] and not above[r - 1] and above[r : r + clear].all():
-                f = (cross - contrast[r - 1]) / (contrast[r] - contrast[r - 1])
-                return float(self.forward_mm[0] + (r - 1 + f) * step)
-        raise NoFixError("the tape's end is not in view")
+        d = self.lateral_mm[None, :] - (a + b * self.forward_mm)[:, None]
+        centre = _masked_mean(log, np.abs(d) <= 0.3 * self.tape_width_mm)
+        i = int(round((last_mm - self.forward_mm[0]) / step))
+        tape = centre[max(0, i - int(8.0 / step)) : max(0, i - int(1.0 / step))]
+        floor = centre[i + int(2.5 / step) : i + int(6.0 / step)]
+        if len(floor) < int(3.0 / step) or len(tape) == 0:
+            raise NoFixError("the tape's end is not in view")
+        t, f = float(np.median(tape)), float(np.median(floor))
+        if f - t < MIN_END_STEP_LOG:
+            raise NoFixError(f"no step up at the tape's end (log {f - t:.2f})")
+        cross = math.log(0.5 * (math.exp(t) + math.exp(f)))
+        for r in range(max(1, i - int(3.0 / step)), i + int(3.0 / step)):
+            if centre[r] > cross >= centre[r - 1]:
+                frac = (cross - centre[r - 1]) / (centre[r] - centre[r - 1])
+                return float(self.forward_mm[0] + (r - 1 + frac) * step)
+        raise NoFixError("the tape's end is not where its edges stop")
 
 
 def fix_pose(view: TapeView, end_mm: tuple[float, float], end_heading_rad: float) -> PoseFix:
@@ -209,6 +198,13 @@ def fix_pose(view: TapeView, end_mm: tuple[float, float], end_heading_rad: float
     x_mm = end_mm[0] - ex * c - ey * s
     y_mm = end_mm[1] - ex * s + ey * c
     return PoseFix(x_mm, y_mm, heading, view)
+
+
+def _run_end_mm(rows_x: np.ndarray) -> float:
+    """The last row of the first unbroken run of edge rows (gaps up to RUN_GAP_MM)."""
+    x = np.sort(rows_x)
+    breaks = np.flatnonzero(np.diff(x) > RUN_GAP_MM)
+    return float(x[breaks[0]] if len(breaks) else x[-1])
 
 
 def _fit_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, int]:

@@ -45,10 +45,16 @@ def light_condition(name: str, seed: int) -> LightCondition:
 
 def _path_point(rng: np.random.Generator) -> tuple[float, float]:
     """A random point the robot drives over: half on a final approach, half on the main line."""
+    return _path_point_along(rng)[0]
+
+
+def _path_point_along(rng: np.random.Generator) -> tuple[tuple[float, float], float]:
+    """A random point the robot drives over and the tape's direction there (rad)."""
     if rng.random() < 0.5:
-        return float(rng.choice(BRANCH_X_MM[:3])), float(rng.uniform(*FINAL_APPROACH_Y_MM))
+        branch = (float(rng.choice(BRANCH_X_MM[:3])), float(rng.uniform(*FINAL_APPROACH_Y_MM)))
+        return branch, 0.5 * math.pi
     (x0, y), (x1, _) = MAIN_LINE_MM
-    return float(rng.uniform(x0 + 150.0, x1 - 300.0)), y
+    return (float(rng.uniform(x0 + 150.0, x1 - 300.0)), y), 0.0
 
 
 def _polygon(
@@ -67,11 +73,13 @@ def _polygon(
 
 
 def hard_shadows(rng: np.random.Generator) -> tuple[Lighting, OnboardEffects]:
-    """A person's and a shelf's shadows with sharp edges across the tape and the floor."""
+    """A person's and a shelf's shadows with sharp edges across the tape and the floor (at
+    35 to 145 degrees to it)."""
     casts = []
     for _ in range(4):
-        centre, angle = _path_point(rng), float(rng.uniform(0.0, math.pi))
-        gain = float(rng.uniform(0.3, 0.45))
+        centre, along = _path_point_along(rng)
+        angle = along + math.radians(float(rng.uniform(35.0, 145.0)))
+        gain = float(rng.uniform(0.4, 0.55))
         if rng.random() < 0.5:  # a person: body and head
             casts.append(Cast(_polygon(centre, (230.0, 120.0), angle, 32), gain))
             head = (centre[0] + 300.0 * math.cos(angle), centre[1] + 300.0 * math.sin(angle))
@@ -115,8 +123,9 @@ def exposure_step(rng: np.random.Generator) -> tuple[Lighting, OnboardEffects]:
 
 
 def dim_noise(rng: np.random.Generator) -> tuple[Lighting, OnboardEffects]:
-    """A dim room: a fifth of the light or less, and a noisy sensor."""
-    exposure = float(rng.uniform(0.15, 0.2))
+    """A dim room: the sensor's gain at its most still leaves under half the light,
+    and multiplies its noise."""
+    exposure = float(rng.uniform(0.4, 0.45))
     return Lighting(), OnboardEffects(exposure=exposure, noise_sigma=float(rng.uniform(6.0, 8.0)))
 
 
