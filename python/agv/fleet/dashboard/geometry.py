@@ -10,7 +10,7 @@ import numpy as np
 from agv.fleet.traffic import edge_block
 from agv.map import CellMap
 
-MARGIN_MM = 120.0  # room for the node labels and a robot's footprint at the edge
+MARGIN_MM = 200.0  # room for the node labels and a robot's footprint and name at the edge
 
 
 def fleet_map_geometry(cell_map: CellMap) -> dict[str, Any]:
