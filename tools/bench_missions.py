@@ -2,8 +2,12 @@
 
 Random jobs over several seeds, with lighting changes before every job and track slip, each
 seed on its own sim world, camera server and real edge server (python -m edge) on loopback.
-Prints a table; with --json its last line is one JSON object with the totals.
-Targets: >= 98 % delivered, placement error median <= 8 mm, >= 20x real time.
+With --lighting hard the jobs run under every named light condition (agv.sim.light_conditions:
+the harsh room's effects and the earlier ones) and under the changing light, --jobs each.
+Prints a table; with --json its last line is one JSON object with the totals (and with
+--lighting, under conditions.<name>, each condition's).
+Targets: >= 98 % delivered, placement error median <= 8 mm, >= 20x real time; with --lighting:
+100 % delivered and placement p95 <= 6 mm under every condition.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from agv.config import AgvConfig, apply_overrides
+from agv.sim.light_conditions import CONDITIONS, EARLIER, HARSH
 from agv.wiring.run import RunOutcome, run_sim, sim_config_for
 from agv.wiring.system import start_system
 
@@ -34,6 +39,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-lighting", action="store_true", help="keep one lighting per seed")
     p.add_argument("--map", default="", help="cell map (default: the shipped default)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument(
+        "--lighting",
+        default="",
+        help="hard: every light condition, --jobs each; or a comma list of them "
+        f"({', '.join([CHANGING, *CONDITIONS])})",
+    )
     p.add_argument("--json", action="store_true", help="print the totals as JSON last")
     return p.parse_args(argv)
 
@@ -47,6 +58,47 @@ def run_seed(config: AgvConfig, seed: int, jobs: int, out_dir: Path) -> RunOutco
         return run_sim(config, system.world, system.edge_url, lambda _m: None)
 
 
+CHANGING = "changing"  # the default run's light: a new random lighting before every job
+HARD = (*HARSH, *EARLIER, CHANGING)
+PLACEMENT_KEYS = (
+    "jobs", "delivered_rate", "placement_error_mm_median", "placement_error_mm_p95",
+    "placement_error_mm_max",
+)  # fmt: skip
+
+
+def conditions_of(lighting: str) -> list[str]:
+    """The conditions --lighting names (hard: all of them); ValueError for an unknown one."""
+    if not lighting:
+        return []
+    names = list(HARD) if lighting == "hard" else [n.strip() for n in lighting.split(",")]
+    unknown = [n for n in names if n != CHANGING and n not in CONDITIONS]
+    if unknown:
+        raise ValueError(f"unknown light conditions {unknown} (known: {', '.join(HARD)})")
+    return names
+
+
+def condition_overrides(name: str) -> list[str]:
+    """The overrides that run the jobs under one condition."""
+    if name == CHANGING:
+        return ["run.lighting_changes=true", "sim.light_condition="]
+    return ["run.lighting_changes=false", f"sim.light_condition={name}"]
+
+
+def run_seeds(config: AgvConfig, args: argparse.Namespace, tmp: Path, label: str) -> list[Any]:
+    """--jobs jobs spread over --seeds seeds under one configuration."""
+    per_seed = [args.jobs // args.seeds + (i < args.jobs % args.seeds) for i in range(args.seeds)]
+    outcomes: list[tuple[int, RunOutcome]] = []
+    for i, jobs in enumerate(per_seed):
+        seed = args.first_seed + i
+        started = time.perf_counter()
+        outcome = run_seed(config, seed, jobs, tmp / f"{label}-seed{seed}")
+        outcomes.append((seed, outcome))
+        done = sum(j.delivered for j in outcome.jobs)
+        print(f"{label} seed {seed}: {done}/{len(outcome.jobs)} delivered "
+              f"({time.perf_counter() - started:.0f} s)", flush=True)  # fmt: skip
+    return outcomes
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; 0 when the targets are met."""
     args = parse_args(argv)
@@ -57,19 +109,20 @@ def main(argv: list[str] | None = None) -> int:
         *args.set,
     ]
     config = apply_overrides(AgvConfig(), overrides)
-    per_seed = [args.jobs // args.seeds + (i < args.jobs % args.seeds) for i in range(args.seeds)]
-    outcomes: list[tuple[int, RunOutcome]] = []
+    names = conditions_of(args.lighting)
+    by_condition: dict[str, list[tuple[int, RunOutcome]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for i, jobs in enumerate(per_seed):
-            seed = args.first_seed + i
-            started = time.perf_counter()
-            outcome = run_seed(config, seed, jobs, Path(tmp) / f"seed{seed}")
-            outcomes.append((seed, outcome))
-            done = sum(j.delivered for j in outcome.jobs)
-            print(f"seed {seed}: {done}/{len(outcome.jobs)} delivered "
-                  f"({time.perf_counter() - started:.0f} s)", flush=True)  # fmt: skip
+        if not names:
+            by_condition["all"] = run_seeds(config, args, Path(tmp), "run")
+        for name in names:
+            cfg = apply_overrides(config, condition_overrides(name))
+            by_condition[name] = run_seeds(cfg, args, Path(tmp), name)
+    outcomes = [o for runs in by_condition.values() for o in runs]
     totals = summarize(outcomes)
     print_table(outcomes, totals)
+    if names:
+        totals["conditions"] = {n: condition_figures(runs) for n, runs in by_condition.items()}
+        print_conditions(totals["conditions"])
     if args.json:
         print(json.dumps(totals))
     ok = (
@@ -77,7 +130,29 @@ def main(argv: list[str] | None = None) -> int:
         and totals["placement_error_mm_median"] <= 8.0
         and totals["realtime_factor"] >= 20.0
     )
+    if names:
+        ok = ok and all(
+            c["delivered_rate"] == 1.0 and c["placement_error_mm_p95"] <= 6.0
+            for c in totals["conditions"].values()
+        )
     return 0 if ok else 1
+
+
+def condition_figures(outcomes: list[tuple[int, RunOutcome]]) -> dict[str, Any]:
+    """One condition's placement figures (and the visual fix's residual, tracking, speed)."""
+    figures = summarize(outcomes)
+    keep = (*PLACEMENT_KEYS, "tracking_rms_mm_median", "realtime_factor", "fix_residual_mm_p95")
+    return {k: figures[k] for k in keep}
+
+
+def print_conditions(conditions: dict[str, dict[str, Any]]) -> None:
+    """Per condition: delivered, placement median / p95 / max against the targets."""
+    print(f"\n{'condition':<16} {'jobs':>5} {'deliv %':>8} {'med mm':>7} {'p95 mm':>7} "
+          f"{'max mm':>7} {'fix res':>8}  target: 100 %, p95 <= 6 mm")  # fmt: skip
+    for name, c in conditions.items():
+        print(f"{name:<16} {c['jobs']:>5} {100 * c['delivered_rate']:>8.1f} "
+              f"{c['placement_error_mm_median']:>7.2f} {c['placement_error_mm_p95']:>7.2f} "
+              f"{c['placement_error_mm_max']:>7.2f} {c['fix_residual_mm_p95']:>8.3f}")  # fmt: skip
 
 
 def summarize(outcomes: list[tuple[int, RunOutcome]]) -> dict[str, Any]:
@@ -87,6 +162,7 @@ def summarize(outcomes: list[tuple[int, RunOutcome]]) -> dict[str, Any]:
         j.placement_error_mm for j in jobs if j.delivered and j.placement_error_mm is not None
     ]
     latencies = [s for _, o in outcomes for s in o.runner.loop_stats.latencies_s]
+    residuals = [r for _, o in outcomes for j in o.jobs if (r := j.visual_fix_residual_mm)]
     sim_s = sum(o.sim_time_s for _, o in outcomes)
     wall_s = sum(o.wall_time_s for _, o in outcomes)
     return {
@@ -99,6 +175,7 @@ def summarize(outcomes: list[tuple[int, RunOutcome]]) -> dict[str, Any]:
         "edge_error_mm_median": _pct([j.edge_error_mm for j in jobs if j.edge_error_mm], 50),
         "job_time_s_mean": float(np.mean([j.job_time_s for j in jobs])) if jobs else math.nan,
         "tracking_rms_mm_median": _pct([j.tracking_rms_mm for j in jobs if j.tracking_rms_mm], 50),
+        "fix_residual_mm_p95": _pct(residuals, 95),
         "sim_time_s": sim_s,
         "wall_time_s": wall_s,
         "realtime_factor": sim_s / max(wall_s, 1e-9),

@@ -16,6 +16,7 @@ from harness.fault_matrix import FAULTS, EdgeCell
 from harness.outage_proxy import OutageProxy
 
 from agv.edge_client import Delivery
+from agv.sim.light_conditions import HARSH
 from agv.sim.world import SimWorld
 
 ALL_FAULTS = {
@@ -24,7 +25,7 @@ ALL_FAULTS = {
     "camera_frames_stop_at_terminal", "camera_read_hangs", "camera_dropout_brief",
     "tape_gap_short", "tape_gap_long", "wheel_slip", "wheel_slip_moderate",
     "lighting_dim", "lighting_glare", "lighting_hard_spots", "lighting_sudden_change",
-}  # fmt: skip
+} | {f"lighting_{name}" for name in HARSH}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -193,40 +194,51 @@ def test_tape_gap_long_search_then_safe_stop_holding_the_object() -> None:
     )  # fmt: skip
 
 
-# --- slip and light: success or a safe stop, never a failure ---------------------------------
+# --- slip and light: delivered close to the true drop point --------------------------------
+def placed_mm(outcome: FaultOutcome) -> float:
+    """How far from the true drop point the row placed, as its detail says."""
+    return float(outcome.detail.split("placed ")[1].split(" mm from the true drop point")[0])
+
+
 @pytest.mark.parametrize(
-    "name",
+    ("name", "within"),
     [
-        "wheel_slip_moderate",
-        "lighting_dim",
-        "lighting_glare",
-        "lighting_hard_spots",
-        "lighting_sudden_change",
+        ("wheel_slip_moderate", "placed_within_8_mm"),
+        ("lighting_dim", "placed_within_6_mm"),
+        ("lighting_glare", "placed_within_6_mm"),
+        ("lighting_hard_spots", "placed_within_6_mm"),
     ],
 )
-def test_slip_and_lighting_end_delivered_or_safely_stopped(name: str) -> None:
+def test_slip_and_lighting_deliver_within_their_tolerance(name: str, within: str) -> None:
+    """Before the visual fix at the tape end: hard spots placed 21.2 mm off, 15 % slip 24.8."""
     outcome = FAULTS[name]()
-    assert outcome.outcome in {"recovered", "safe_stop"}, outcome
-    assert_all_checks(outcome, "wheels_commanded_off", "robot_still", "tracks_at_rest")
-    if outcome.outcome == "recovered":
-        assert outcome.checks["placed_once_in_its_area"]
-    else:
-        assert outcome.checks["nothing_placed"] and outcome.checks["object_still_held"]
-
-
-def test_wheel_slip_finds_j1_late_places_the_object_then_stops_on_the_u_turn() -> None:
-    """25 % slip: J1 shows ~135 mm later than the dead reckoning says, inside the window
-    widened by junction.slip_allowance (before: the +-80 mm window closed first, the robot
-    turned 141 mm short of J1 and aborted holding the object). The grip learnt at J1 puts the
-    object in its area; the U-turn back then stops safely: turns in place run on commanded
-    angle, so 25 % slip leaves the 180 deg turn ~15 deg short of the line."""
-    outcome = FAULTS["wheel_slip"]()
-    assert outcome.outcome == "safe_stop", outcome
+    assert outcome.outcome == "recovered", outcome
     assert_all_checks(
-        outcome, "placed_once_in_its_area", "gripper_empty",
+        outcome, "delivered", within, "placed_once_in_its_area",
         "wheels_commanded_off", "robot_still", "tracks_at_rest",
     )  # fmt: skip
-    assert "U-turn" in outcome.detail and "did not find the line again" in outcome.detail
+    assert placed_mm(outcome) < 4.0
+    assert "visual fixes" in outcome.detail
+
+
+def test_lighting_sudden_change_delivers() -> None:
+    outcome = FAULTS["lighting_sudden_change"]()
+    assert outcome.outcome == "recovered", outcome
+    assert_all_checks(outcome, "light_changed", "placed_once_in_its_area", "robot_still")
+
+
+def test_wheel_slip_finds_j1_late_and_delivers_within_10_mm() -> None:
+    """25 % slip: J1 shows ~135 mm later than the dead reckoning says, inside the window
+    widened by junction.slip_allowance; the tape end's visual fix sets the pose and the grip
+    for the placement, and the U-turn goes on until the dead reckoning has turned the 180 deg
+    (before: it ran on the commanded angle, stopped ~12 deg short and aborted: a safe stop)."""
+    outcome = FAULTS["wheel_slip"]()
+    assert outcome.outcome == "recovered", outcome
+    assert_all_checks(
+        outcome, "delivered", "placed_within_10_mm", "placed_once_in_its_area", "gripper_empty",
+        "wheels_commanded_off", "robot_still", "tracks_at_rest",
+    )  # fmt: skip
+    assert placed_mm(outcome) < 4.0
 
 
 # --- the judge must be able to say "failed" ---------------------------------------------------

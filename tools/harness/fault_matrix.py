@@ -29,8 +29,9 @@ from agv.map import CellMap, default_map_path, parse_map, wrap_angle
 from agv.mission.job import JobResult, MissionRunner, TickRecord
 from agv.mission.states import MissionState, Transition
 from agv.mission.ticks import WheelCommand
-from agv.sim.config import DriveConfig, OnboardEffects, SimConfig
+from agv.sim.config import DriveConfig, SimConfig
 from agv.sim.drop_areas import DropAreaTruth
+from agv.sim.light_conditions import HARSH
 from agv.sim.lighting import Lighting
 from agv.sim.world import SimWorld
 from agv.wiring.run import build_sim_runner
@@ -53,6 +54,9 @@ FAULT_AFTER_S = 2.0  # faults mid-drive strike this long after the line followin
 STOP_WITHIN_S = 0.2  # the wheels must be off this soon after the camera stops (sim time)
 MOVING_MM_S = 5.0  # a camera fault must strike a robot moving at least this fast (truth)
 GAP_PATH = "- {points: [S, J1]}"  # the default map's first stretch (560 mm, the source's)
+# how close to the true drop point a delivery under the fault must place (mm)
+SLIP_TOLERANCE_MM = {0.15: 8.0, 0.25: 10.0}
+LIGHT_TOLERANCE_MM = 6.0
 
 
 class TruthEdge:
@@ -545,20 +549,46 @@ def tape_gap(name: str, start_mm: float, length_mm: float) -> FaultOutcome:
 
 
 # --- the drive and the light ------------------------------------------------------------------
+def delivered_within(rig: Rig, result: JobResult, tolerance_mm: float) -> dict[str, bool]:
+    """The job delivered, and placed within tolerance_mm of the true drop point."""
+    error_mm = placement_error_mm(rig.truth(result))
+    within = error_mm is not None and error_mm <= tolerance_mm
+    return {"delivered": result.delivered, f"placed_within_{tolerance_mm:g}_mm": within}
+
+
+def fix_note(result: JobResult) -> str:
+    """The visual fixes at the tape ends: how many were applied, the worst residual."""
+    applied = [f for f in result.visual_fixes if f.applied and f.residual_mm is not None]
+    worst = max((f.residual_mm or 0.0 for f in applied), default=float("nan"))
+    return f"{len(applied)}/{len(result.visual_fixes)} visual fixes, residual <= {worst:.2f} mm"
+
+
 def wheel_slip(slip: float = 0.25, name: str = "wheel_slip") -> FaultOutcome:
-    """The tracks lose `slip` of their speed to the ground (plus noise)."""
+    """The tracks lose `slip` of their speed to the ground (plus noise): delivered within
+    SLIP_TOLERANCE_MM of the true drop point."""
     drive = DriveConfig(slip=slip, speed_noise=0.02, yaw_noise_rad_s=0.01)
     rig = make_rig(SimWorld(None, seed=WORLD_SEED, config=SimConfig(drive=drive)))
     result = rig.run_job()
-    return verdict(name, rig, result, {}, f"slip {slip:.0%}")
+    tolerance_mm = SLIP_TOLERANCE_MM[slip]
+    checks = delivered_within(rig, result, tolerance_mm)
+    note = f"slip {slip:.0%}, tolerance {tolerance_mm:g} mm; {fix_note(result)}"
+    return verdict(name, rig, result, checks, note)
 
 
-def lighting(name: str, light: Lighting, effects: OnboardEffects | None = None) -> FaultOutcome:
-    """The whole job under one strong lighting."""
-    sim = SimConfig(lighting=light, onboard=effects or OnboardEffects())
+def lighting(name: str, condition: str) -> FaultOutcome:
+    """The whole job under one named light condition (agv.sim.light_conditions): delivered
+    within LIGHT_TOLERANCE_MM of the true drop point."""
+    sim = SimConfig(light_condition=condition)
     rig = make_rig(SimWorld(None, seed=WORLD_SEED, config=sim))
     result = rig.run_job()
-    return verdict(name, rig, result, {}, f"exposure {light.exposure:g}")
+    checks = delivered_within(rig, result, LIGHT_TOLERANCE_MM)
+    note = f"{condition}, tolerance {LIGHT_TOLERANCE_MM:g} mm; {fix_note(result)}"
+    return verdict(name, rig, result, checks, note)
+
+
+def _light_row(condition: str) -> Callable[..., FaultOutcome]:
+    """The fault matrix's row of one harsh light condition."""
+    return lambda cell=None: lighting(f"lighting_{condition}", condition)
 
 
 def lighting_sudden_change(after_s: float = 2.5) -> FaultOutcome:
@@ -580,14 +610,6 @@ def lighting_sudden_change(after_s: float = 2.5) -> FaultOutcome:
     return verdict("lighting_sudden_change", rig, result, {"light_changed": bool(changed)})
 
 
-DIM_LIGHT = Lighting(exposure=0.15, noise_sigma=4.0)  # 15 % of the normal light
-GLARE_LIGHT = Lighting(
-    exposure=1.5, spots=((-150.0, -400.0, 250.0, 1.5), (140.0, -250.0, 200.0, 1.4))
-)
-GLARE_EFFECTS = OnboardEffects(glare=1.0, exposure=1.2)
-SPOTS_LIGHT = Lighting(  # hard shadows and a hot spot on the way out, at the junction
-    spots=((-300.0, -400.0, 120.0, 0.3), (-100.0, -400.0, 120.0, 1.9), (140.0, -300.0, 120.0, 0.3))
-)
 SUDDEN_LIGHT = Lighting(
     exposure=0.4,
     gradient_per_m=(0.3, 0.0),
@@ -610,12 +632,11 @@ FAULTS: dict[str, Callable[..., FaultOutcome]] = {
         "tape_gap_long": lambda cell=None: tape_gap("tape_gap_long", 150.0, 300.0),
         "wheel_slip": lambda cell=None: wheel_slip(),
         "wheel_slip_moderate": lambda cell=None: wheel_slip(0.15, "wheel_slip_moderate"),
-        "lighting_dim": lambda cell=None: lighting("lighting_dim", DIM_LIGHT),
-        "lighting_glare": lambda cell=None: lighting("lighting_glare", GLARE_LIGHT, GLARE_EFFECTS),
-        "lighting_hard_spots": lambda cell=None: lighting(
-            "lighting_hard_spots", SPOTS_LIGHT, GLARE_EFFECTS
-        ),
+        "lighting_dim": lambda cell=None: lighting("lighting_dim", "dim"),
+        "lighting_glare": lambda cell=None: lighting("lighting_glare", "glare"),
+        "lighting_hard_spots": lambda cell=None: lighting("lighting_hard_spots", "hard_spots"),
         "lighting_sudden_change": lambda cell=None: lighting_sudden_change(),
+        **{f"lighting_{c}": _light_row(c) for c in HARSH},
     }.items()
 }
 EDGE_FAULTS = frozenset({"edge_down_then_back", "edge_down_for_good", "unreachable_drop_point"})
