@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
+from datetime import UTC, datetime, timedelta
 from typing import Any, cast
 
 import pytest
@@ -17,13 +18,15 @@ from harness.track_vehicle import TrackVehicle
 from agv.edge_client import Delivery
 from agv.fleet.dashboard import FleetDashboardContext, FleetDashboardServer
 from agv.fleet.dashboard.app import create_fleet_dashboard_app
+from agv.fleet.dashboard.live_poses import LivePoses
 from agv.fleet.master import Master
 from agv.map import load_map
 from agv.map.format import default_map_path
 from agv.vda5050.agent import Agent
 from agv.vda5050.factsheet import VehicleSpec
 from agv.vda5050.link import Link
-from agv.vda5050.messages import Headers
+from agv.vda5050.map_units import agv_position
+from agv.vda5050.messages import Headers, timestamp
 from agv.vda5050.schemas import validate
 from agv.vda5050.topics import topic
 
@@ -38,8 +41,11 @@ class RecordingLink:
     def __init__(self) -> None:
         self.sent: list[tuple[str, dict[str, Any]]] = []
 
-    def listen(self, *_args: Any) -> None:
-        """The test hands the messages to the master itself."""
+        self.listened: list[tuple[str, str]] = []
+
+    def listen(self, topic_name: str, kind: str, _handler: Any) -> None:
+        """The test hands the messages over itself; only the topics are kept."""
+        self.listened.append((topic_name, kind))
 
     def send(
         self, topic_name: str, kind: str, message: dict[str, Any], retain: bool = False
@@ -117,8 +123,19 @@ def cell() -> Cell:
     return c
 
 
-def client(c: Cell, frames: Any = None) -> FlaskClient:
-    return create_fleet_dashboard_app(FleetDashboardContext(c.master, frames)).test_client()
+def client(c: Cell, frames: Any = None, poses: LivePoses | None = None) -> FlaskClient:
+    ctx = FleetDashboardContext(c.master, frames, poses)
+    return create_fleet_dashboard_app(ctx).test_client()
+
+
+def visualization(serial: str, x_mm: float, y_mm: float, at: datetime) -> dict[str, Any]:
+    message = Headers(serial).next("visualization") | {
+        "timestamp": timestamp(at),
+        "agvPosition": agv_position(CELL, x_mm, y_mm, 0.5),
+        "velocity": {"vx": 0.2, "vy": 0.0, "omega": 0.0},
+    }
+    validate("visualization", message)
+    return message
 
 
 def robots(answer: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -219,6 +236,28 @@ def test_jobs_reservations_and_times_follow_the_delivery(cell: Cell) -> None:
     one = robots(answer)["agv-1"]
     assert one["job"] is None and one["order"]["base_nodes"] == []
     assert one["pose"]["heading_rad"] == pytest.approx(1.5708)
+
+
+def test_a_newer_visualization_moves_the_footprint_an_older_one_does_not(cell: Cell) -> None:
+    poses = LivePoses()
+    now = datetime.now(UTC)
+    poses.take(visualization("agv-1", 140.0, -250.0, now + timedelta(seconds=2)))
+    poses.take(visualization("agv-2", 900.0, -20.0, now - timedelta(seconds=60)))
+    answer = robots(client(cell, poses=poses).get("/api/fleet").get_json())
+    assert answer["agv-1"]["pose"] == {"x_mm": 140.0, "y_mm": -250.0, "heading_rad": 0.5}
+    assert answer["agv-1"]["pose_from"] == "visualization"
+    assert answer["agv-2"]["pose"] == {"x_mm": 980.0, "y_mm": -20.0, "heading_rad": 0.0}
+    assert answer["agv-2"]["pose_from"] == "state"
+    assert answer["agv-3"]["pose_from"] == "state"  # no visualization from it
+
+
+def test_the_server_follows_visualization_on_the_master_s_link(cell: Cell) -> None:
+    server = FleetDashboardServer(FleetDashboardContext(cell.master))
+    server.stop()
+    assert cell.link.listened == [("uagv/v2/agv-edge/+/visualization", "visualization")]
+    quiet = FleetDashboardServer(FleetDashboardContext(cell.master), follow_visualization=False)
+    quiet.stop()
+    assert len(cell.link.listened) == 1
 
 
 def test_the_map_has_every_node_edge_and_destination() -> None:

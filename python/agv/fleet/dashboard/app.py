@@ -15,7 +15,9 @@ from werkzeug.serving import WSGIRequestHandler, make_server
 
 from agv.fleet.dashboard.fleet_view import fleet_view
 from agv.fleet.dashboard.geometry import fleet_map_geometry
+from agv.fleet.dashboard.live_poses import LivePoses
 from agv.map import CellMap
+from agv.vda5050.link import Link
 
 STATIC_DIR = Path(__file__).parent / "static"
 FrameSource = Callable[[str], bytes | None]  # serial -> the newest onboard JPEG, or None
@@ -28,6 +30,10 @@ class FleetReader(Protocol):
 
     cell_map: CellMap
 
+    @property
+    def link(self) -> Link:
+        """The master's MQTT link (the dashboard listens to visualization on it)."""
+
     def snapshot(self) -> dict[str, Any]:
         """Robots, jobs, reservations and deadlocks as plain data."""
 
@@ -38,6 +44,7 @@ class FleetDashboardContext:
 
     master: FleetReader
     frames: FrameSource | None = None
+    poses: LivePoses | None = None  # the robots' visualization positions, when followed
     footprint_mm: tuple[float, float] = (220.0, 160.0)  # length, width: the simulated body
     map_geometry: dict[str, Any] = field(default_factory=dict)
 
@@ -73,7 +80,8 @@ def map_geometry() -> Response:
 def fleet() -> Response:
     """Every robot (status, pose, job, order, held blocks), the jobs, the reservations."""
     ctx = _ctx()
-    return jsonify(fleet_view(ctx.master.snapshot(), camera=ctx.frames is not None))
+    visualized = ctx.poses.latest() if ctx.poses else None
+    return jsonify(fleet_view(ctx.master.snapshot(), ctx.frames is not None, visualized))
 
 
 @api.get("/api/robots/<serial>/camera.jpg")
@@ -116,9 +124,19 @@ class ErrorsOnlyLog(WSGIRequestHandler):
 
 
 class FleetDashboardServer:
-    """The fleet dashboard served from a background thread; `url` to open, `stop()` to end."""
+    """The fleet dashboard served from a background thread; `url` to open, `stop()` to end.
+    Unless told not to, it follows the robots' visualization on the master's link."""
 
-    def __init__(self, ctx: FleetDashboardContext, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(
+        self,
+        ctx: FleetDashboardContext,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        follow_visualization: bool = True,
+    ) -> None:
+        if follow_visualization and ctx.poses is None:
+            ctx.poses = LivePoses()
+            ctx.poses.listen(ctx.master.link)
         app = create_fleet_dashboard_app(ctx)
         self._server = make_server(host, port, app, threaded=True, request_handler=ErrorsOnlyLog)
         self.url = f"http://{host}:{self._server.server_port}/"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from agv.fleet.dashboard.live_poses import newer
 from agv.fleet.traffic import edge_block
 from agv.vda5050.map_units import to_mm
 
@@ -26,11 +27,15 @@ def robot_colour(index: int) -> str:
     return PALETTE[index % len(PALETTE)]
 
 
-def fleet_view(snapshot: dict[str, Any], camera: bool) -> dict[str, Any]:
-    """The whole answer of /api/fleet from Master.snapshot()."""
+def fleet_view(
+    snapshot: dict[str, Any], camera: bool, visualized: dict[str, dict[str, Any]] | None = None
+) -> dict[str, Any]:
+    """The whole answer of /api/fleet from Master.snapshot() and, when the dashboard follows
+    them, the robots' newest visualization positions (serial -> {timestamp, agvPosition})."""
     jobs = {j["index"]: j for j in snapshot["jobs"]}
+    visualized = visualized or {}
     robots = [
-        robot_view(r, i, jobs.get(r["job"]) if r["job"] else None)
+        robot_view(r, i, jobs.get(r["job"]) if r["job"] else None, visualized.get(r["serial"]))
         for i, r in enumerate(snapshot["robots"])
     ]
     return {
@@ -56,10 +61,19 @@ def connection_status(robot: dict[str, Any]) -> str:
     )
 
 
-def robot_view(robot: dict[str, Any], index: int, job: dict[str, Any] | None) -> dict[str, Any]:
-    """One robot: status, pose, job, order (base and horizon), held blocks."""
+def robot_view(
+    robot: dict[str, Any],
+    index: int,
+    job: dict[str, Any] | None,
+    visualized: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """One robot: status, pose (from the newer of its state and visualization), job, order
+    (base and horizon), held blocks."""
     state = robot["last_state"] or {}
     held = robot["held"]
+    pose_from = "state" if "agvPosition" in state else None
+    if visualized and (pose_from is None or newer(visualized["timestamp"], state["timestamp"])):
+        pose_from = "visualization"
     return {
         "serial": robot["serial"],
         "colour": robot_colour(index),
@@ -71,7 +85,8 @@ def robot_view(robot: dict[str, Any], index: int, job: dict[str, Any] | None) ->
         "states": robot["states"],
         "waits": robot["waits"],
         "waiting_for": robot["waiting_for"],
-        "pose": pose_mm(state),
+        "pose": pose_mm(visualized if pose_from == "visualization" else state),
+        "pose_from": pose_from,
         "job": None
         if job is None
         else {k: job[k] for k in ("index", "destination", "drop_point_mm", "status")},
@@ -85,9 +100,9 @@ def robot_view(robot: dict[str, Any], index: int, job: dict[str, Any] | None) ->
     }
 
 
-def pose_mm(state: dict[str, Any]) -> dict[str, float] | None:
-    """The state's agvPosition in the cell frame, mm and rad (None before the first one)."""
-    position = state.get("agvPosition")
+def pose_mm(message: dict[str, Any] | None) -> dict[str, float] | None:
+    """A message's agvPosition in the cell frame, mm and rad (None before the first one)."""
+    position = (message or {}).get("agvPosition")
     if position is None:
         return None
     return {

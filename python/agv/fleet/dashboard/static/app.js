@@ -169,8 +169,8 @@ const ROWS = [
   ["horizon", (r) => (r.order && r.order.horizon_nodes.length ? r.order.horizon_nodes.join(" ") : "-")],
   ["blocks held", (r) => [...r.held_nodes, ...r.held_edges].join(" ") || "-"],
   ["waiting for", (r) => r.waiting_for.join(" ") || "-"],
-  ["pose", (r) => (r.pose ? `x ${fixed(r.pose.x_mm, 0)} y ${fixed(r.pose.y_mm, 0)} mm, ` +
-    `${fixed((r.pose.heading_rad * 180) / Math.PI, 0)} deg` : "no state yet")],
+  ["pose", (r) => (r.pose ? `${fixed(r.pose.x_mm, 0)}, ${fixed(r.pose.y_mm, 0)} mm ` +
+    `${fixed((r.pose.heading_rad * 180) / Math.PI, 0)}° (${r.pose_from})` : "no state yet")],
   ["errors", (r) => r.errors.join("; ") || "-"],
 ];
 
