@@ -258,7 +258,7 @@ _HEALTH = {
         "camera_url": {"type": "string"},
         "layout": {
             "type": "object",
-            "description": "the cell layout this server assumes (a robot checks it against its map)",
+            "description": "the cell layout this server assumes (robots check it against the map)",
             "required": ["marker_spacing_mm", "marker_columns", "marker_radius_mm", "destinations"],
             "properties": {
                 "marker_spacing_mm": {"type": "number"},
