@@ -306,6 +306,23 @@ def test_errors_are_json(cell: Cell) -> None:
     assert wrong.get_json()["error"]["code"] == "method_not_allowed"
 
 
+class BrokenMaster:
+    """A master whose snapshot fails."""
+
+    cell_map = CELL
+    link = cast(Link, RecordingLink())
+
+    def snapshot(self) -> dict[str, Any]:
+        raise RuntimeError("the master failed")
+
+
+def test_a_failure_inside_is_a_json_500() -> None:
+    c = create_fleet_dashboard_app(FleetDashboardContext(BrokenMaster())).test_client()
+    answer = c.get("/api/fleet")
+    assert answer.status_code == 500
+    assert answer.get_json()["error"]["code"] == "internal_server_error"
+
+
 def test_the_page_and_its_scripts_are_served(cell: Cell) -> None:
     c = client(cell)
     with c.get("/") as page:
