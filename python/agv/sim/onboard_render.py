@@ -7,6 +7,7 @@ of the texture, as in mip-mapping (L. Williams, "Pyramidal Parametrics", SIGGRAP
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -24,6 +25,7 @@ from agv.sim.harsh_effects import (
 )
 from agv.sim.kinematics import Pose
 from agv.sim.lighting import CameraLight, Lighting
+from agv.sim.robot_body import fill_polygons, onboard_polygons
 
 LIGHT_STEP_MM = 16.0
 
@@ -47,8 +49,10 @@ class OnboardRenderer:
         lights_mm: tuple[tuple[float, float, float], ...],
         seed: int,
         camera_light: CameraLight | None = None,
+        pyramid: list[np.ndarray] | None = None,
     ) -> None:
-        """Texture: BGRA, floor light already applied, alpha the gloss (see lit_floor)."""
+        """Texture: BGRA, floor light already applied, alpha the gloss (see lit_floor);
+        pyramid: its mip levels when already built (floor_pyramid), shared between cameras."""
         self.camera = camera
         self.texture = texture
         self.effects = effects
@@ -64,7 +68,7 @@ class OnboardRenderer:
         # (less aliasing, fewer cache misses).
         self.bands = _mip_bands(self.floor_pts, self.first_floor_row, texture.px_per_mm)
         self.band_pts = [np.ascontiguousarray(self.floor_pts[r0:r1]) for _, r0, r1 in self.bands]
-        self.pyramid = _pyramid(texture.image_bgr)
+        self.pyramid = pyramid or floor_pyramid(texture.image_bgr)
         self.gain_f32 = self._vignette() * arm_shadow(camera, self.harsh.arm_shadow_gain)
         self.gain_u8 = cv2.merge([np.clip(self.gain_f32 * 128.0, 0, 255).astype(np.uint8)] * 3)
         rng = np.random.default_rng(seed)
@@ -85,10 +89,14 @@ class OnboardRenderer:
         speed_mm_s: float = 0.0,
         yaw_rate_rad_s: float = 0.0,
         time_s: float = 0.0,
+        others: Sequence[Pose] = (),
     ) -> np.ndarray:
-        """Return a BGR frame (H x W x 3 uint8) at the pose and time, blurred by the motion."""
+        """Return a BGR frame (H x W x 3 uint8) at the pose and time, blurred by the motion;
+        the other robots (their poses) stand on the floor."""
         fx = self.effects
         img = self._view(pose)
+        if others:
+            fill_polygons(img, onboard_polygons(self.camera, pose, others), self.gloss)
         if fx.motion_blur:
             self._blur(img, speed_mm_s, yaw_rate_rad_s)
         self._shade(img, time_s)
@@ -104,7 +112,12 @@ class OnboardRenderer:
 
     def texture_changed(self) -> None:
         """Rebuild the mip levels after the floor texture was drawn on."""
-        self.pyramid = _pyramid(self.texture.image_bgr)
+        self.pyramid = floor_pyramid(self.texture.image_bgr)
+
+    def set_texture(self, texture: FloorTexture, pyramid: list[np.ndarray] | None = None) -> None:
+        """Look at another floor texture of the same size (its mip levels when already built)."""
+        self.texture = texture
+        self.pyramid = pyramid or floor_pyramid(texture.image_bgr)
 
     def _affine(self, pose: Pose, scale: float) -> np.ndarray:
         """Return the 2 x 3 map robot-frame floor mm -> texture px (times scale)."""
@@ -123,13 +136,14 @@ class OnboardRenderer:
         frame[: self.first_floor_row] = self.effects.horizon_bgr
         border = (*self.effects.horizon_bgr, 0)
         gloss = None
+        pyramid = self.pyramid  # one texture for the whole frame, when another is set meanwhile
         if self.harsh.tape_glare > 0 and self.harsh.lamps_mm:
             gloss = np.zeros((self.camera.height, self.camera.width), dtype=np.uint8)
         for (level, r0, r1), pts in zip(self.bands, self.band_pts, strict=True):
             maps = cv2.transform(pts, self._affine(pose, 0.5**level))
             map1, map2 = cv2.convertMaps(maps, None, cv2.CV_16SC2)  # type: ignore[call-overload]
             bgra = cv2.remap(
-                self.pyramid[level],
+                pyramid[level],
                 map1,
                 map2,
                 cv2.INTER_LINEAR,
@@ -236,7 +250,7 @@ def lit_floor(texture: FloorTexture, light: Lighting, unevenness: float = 1.0) -
     return FloorTexture(bgra, texture.x0_mm, texture.y0_mm, texture.px_per_mm)
 
 
-def _pyramid(image: np.ndarray) -> list[np.ndarray]:
+def floor_pyramid(image: np.ndarray) -> list[np.ndarray]:
     """Return the texture and its Gaussian pyramid levels (level k pixel i at level-0 2^k i)."""
     levels = [image]
     for _ in range(MIP_LEVELS - 1):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -10,6 +11,7 @@ import numpy as np
 from agv.sim.cameras import PinholeCamera
 from agv.sim.floor import WOOD_BGR, FloorTexture
 from agv.sim.lighting import Lighting
+from agv.sim.robot_body import Face, fill_polygons
 
 GRID_STEP_PX = 8
 NOISE_REF_SIGMA = 16.0
@@ -32,8 +34,11 @@ class RemoteRenderer:
         self.gain_u8 = _gain_image(self.camera, self._floor, lighting)
         self.noise_beta = lighting.noise_sigma / NOISE_REF_SIGMA
 
-    def render(self, seed: int = 0, texture_bgr: np.ndarray | None = None) -> np.ndarray:
-        """Return the BGR frame (H x W x 3) of the texture (or of a given same-size snapshot)."""
+    def render(
+        self, seed: int = 0, texture_bgr: np.ndarray | None = None, bodies: Sequence[Face] = ()
+    ) -> np.ndarray:
+        """Return the BGR frame (H x W x 3) of the texture (or of a given same-size snapshot),
+        with bodies standing on the floor (image polygons, see robot_body.remote_polygons)."""
         img = cv2.remap(
             self.texture.image_bgr if texture_bgr is None else texture_bgr,
             self.map1,
@@ -42,6 +47,7 @@ class RemoteRenderer:
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=WOOD_BGR,
         )
+        fill_polygons(img, bodies)
         cv2.multiply(img, self.gain_u8, dst=img, scale=1.0 / 128.0)
         if self.noise_beta > 0.0:
             noise = _noise_field(self.camera.width, self.camera.height)
