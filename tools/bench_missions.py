@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         totals["conditions"] = {n: condition_figures(runs) for n, runs in by_condition.items()}
         print_conditions(totals["conditions"])
     if args.json:
-        print(json.dumps(totals))
+        print(json.dumps(_no_nan(totals)))
     ok = (
         totals["delivered_rate"] >= 0.98
         and totals["placement_error_mm_median"] <= 8.0
@@ -185,6 +185,15 @@ def summarize(outcomes: list[tuple[int, RunOutcome]]) -> dict[str, Any]:
         "failures": [f"seed {s} job {j.index}: {j.reason}" for s, o in outcomes for j in o.jobs
                      if not j.delivered],
     }  # fmt: skip
+
+
+def _no_nan(value: Any) -> Any:
+    """The value with every NaN (a figure over no jobs) as None, so the line is strict JSON."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _no_nan(v) for k, v in value.items()}
+    return value
 
 
 def _pct(values: list[float], q: float) -> float:
