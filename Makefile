@@ -58,7 +58,7 @@ ctest: $(STAMPS)/ctest-build
 
 # The C++ core on aarch64 (the Jetson Nano): cross-built against an arm64 Debian root kept in
 # build/arm64, tested under qemu-user-static, outputs compared with x86-64's. Installs its own apt
-# packages; not part of `make test` (about ten minutes the first time, see docs/arm64.md).
+# packages; not part of `make test` (about 20 min the first time, 2 min after; docs/arm64.md).
 .PHONY: test-arm64
 test-arm64: $(STAMPS)/ctest-build
 	JOBS=$(JOBS) tools/arm64/test_arm64.sh $(CTEST_DIR)/agv_core_tests
