@@ -181,27 +181,44 @@ class MissionRunner:
             ctx.change(MissionState.PICK, "at the source, the object still held from before")
         else:
             ctx.change(MissionState.PICK, "at the source")
-            self.arm.pick(self.robot.arm, lambda: self._pause_point(result))
-            self.holding = True
+            self.pick_up(result)
         ctx.change(MissionState.REQUEST, "object held")
         delivery = self._ask_edge(exclude)
-        self._accept(result, delivery)
+        self.accept_delivery(result, delivery)
         route = plan_route(self.cell_map, delivery.destination)
         ctx.change(MissionState.FOLLOW, f"route to destination {delivery.destination} planned")
         self.drive(follow_leg(ctx, route.outbound), result)
-        self._place(ctx, result, delivery, route.outbound)
+        self.place_and_back(ctx, result, delivery, route.outbound)
+        ctx.change(MissionState.UTURN, "object placed, on the path")
+        self.turn_onto(_start_heading_rad(route.back), result)
+        ctx.change(MissionState.RETURN, "turned toward the source")
+        self.drive(follow_leg(ctx, route.back), result)
+        self._fix_at_end(result, route.back, SEE_TAPE_MM)
+        ctx.change(MissionState.UTURN, "at the source")
+        self.turn_onto(_start_heading_rad(route.outbound), result)
+
+    # --- the steps of a job, also driven one by one from outside (a VDA 5050 order) ----------
+
+    def pick_up(self, result: JobResult) -> None:
+        """Take the object at the source with the arm (a pause or stop holds between motions)."""
+        self.arm.pick(self.robot.arm, lambda: self._pause_point(result))
+        self.holding = True
+
+    def place_and_back(
+        self, ctx: DriveContext, result: JobResult, delivery: Delivery, leg: Leg
+    ) -> None:
+        """At the end of `leg`: place the object at the delivery's drop point (visual fix at the
+        tape end, creep, arm), then creep back onto the path."""
+        self._place(ctx, result, delivery, leg)
         if result.creep_mm != 0.0:
             ctx.change(
                 MissionState.CREEP, f"object placed: back {result.creep_mm:+.0f} mm to the path"
             )
             self.drive(self._creep(-result.creep_mm), result)
-        ctx.change(MissionState.UTURN, "object placed, on the path")
-        self.drive(self._u_turn(_start_heading_rad(route.back)), result)
-        ctx.change(MissionState.RETURN, "turned toward the source")
-        self.drive(follow_leg(ctx, route.back), result)
-        self._fix_at_end(result, route.back, SEE_TAPE_MM)
-        ctx.change(MissionState.UTURN, "at the source")
-        self.drive(self._u_turn(_start_heading_rad(route.outbound)), result)
+
+    def turn_onto(self, heading_rad: float, result: JobResult) -> None:
+        """A U-turn onto heading_rad (the start of the next leg), closed by the line."""
+        self.drive(self._u_turn(heading_rad), result)
 
     def _ask_edge(self, exclude: Iterable[int]) -> Delivery:
         """Ask, and while the server is unavailable (unreachable, timed out, 502/503/504) ask
@@ -258,7 +275,8 @@ class MissionRunner:
                 waited_s = time.perf_counter() - wall_s
             clock.sleep_until(asked_s + waited_s)
 
-    def _accept(self, result: JobResult, delivery: Delivery) -> None:
+    def accept_delivery(self, result: JobResult, delivery: Delivery) -> None:
+        """Take the edge server's answer for this job (MissionAbortError if not on the map)."""
         if delivery.destination not in self.cell_map.destinations:
             raise MissionAbortError(
                 f"edge server chose destination {delivery.destination}: not on map"

@@ -50,8 +50,7 @@ class MissionVehicle:
 
     def speed_mm_s(self) -> float:
         """The dead reckoning's forward speed."""
-        dr = self.runner.dr
-        return 0.5 * (dr._left_mm_s + dr._right_mm_s) * dr.grip
+        return self.runner.dr.speed_mm_s
 
     def drive(self, nodes: list[str], on_node: Callable[[str], bool]) -> None:
         """Drive the leg through the nodes, turning round first if it starts behind us."""
@@ -77,19 +76,16 @@ class MissionVehicle:
             self.runner.context(self.result.index).change(
                 MissionState.UTURN, f"turn round for {leg.end}"
             )
-            self.runner.drive(self.runner._u_turn(heading), self.result)
+            self.runner.turn_onto(heading, self.result)
 
     def pick(self) -> None:
         """Take the object (nothing to do if the gripper holds one already)."""
         if self.runner.holding:
             return
         try:
-            self.runner.arm.pick(
-                self.runner.robot.arm, lambda: self.runner._pause_point(self.result)
-            )
+            self.runner.pick_up(self.result)
         except FAILURES as err:
             raise VehicleError(str(err)) from err
-        self.runner.holding = True
 
     def drop(self, point_mm: tuple[float, float] | None) -> tuple[float, float]:
         """Place the object at the point, or where the edge server says for this terminal."""
@@ -100,10 +96,8 @@ class MissionVehicle:
         try:
             delivery = self._delivery(destination, point_mm)
             ctx = self.runner.context(self.result.index)
-            self.runner._accept(self.result, delivery)
-            self.runner._place(ctx, self.result, delivery, leg)
-            if self.result.creep_mm != 0.0:
-                self.runner.drive(self.runner._creep(-self.result.creep_mm), self.result)
+            self.runner.accept_delivery(self.result, delivery)
+            self.runner.place_and_back(ctx, self.result, delivery, leg)
         except FAILURES as err:
             raise VehicleError(str(err)) from err
         finally:
