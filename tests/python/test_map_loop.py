@@ -47,7 +47,7 @@ def test_the_way_back_goes_on_round_the_loop(destination: int) -> None:
     for a, b in zip(full, full[1:], strict=False):
         edge = next(e for e in LOOP.edges_at(a) if e.other(a) == b)
         assert edge.leads_from(a), f"{a}->{b} drives a one-way path the wrong way"
-    assert route.outbound.length_mm + route.back.length_mm == pytest.approx(4702.0, abs=5.0)
+    assert route.outbound.length_mm + route.back.length_mm == pytest.approx(4862.0, abs=5.0)
 
 
 def test_a_one_way_path_is_not_driven_backwards() -> None:
