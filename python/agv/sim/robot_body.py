@@ -9,6 +9,7 @@ algorithm), so near ones cover them.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -127,7 +128,7 @@ def onboard_polygons(camera: FisheyeCamera, pose: Pose, others: Sequence[Pose]) 
     """Return the other robots' visible faces in the onboard frame of the robot at pose."""
     if not others:
         return []
-    view = View(np.array(camera.mount_mm), camera.rotation()[:, 2], camera.project)
+    view = _onboard_view(camera)
     bodies = _to_robot(bodies_cell(_pose_array(others)), pose)  # N x boxes x 8 x 3
     corners = bodies.reshape(len(others), -1, 3)
     rays = corners - view.eye_mm
@@ -143,6 +144,12 @@ def onboard_polygons(camera: FisheyeCamera, pose: Pose, others: Sequence[Pose]) 
         size = np.array([camera.width, camera.height])
         seen[ahead] = ((hi > -FRAME_MARGIN_PX) & (lo < size + FRAME_MARGIN_PX)).all(axis=1)
     return faces_in_view(bodies[seen].reshape(-1, 8, 3), view)
+
+
+@functools.lru_cache(maxsize=8)
+def _onboard_view(camera: FisheyeCamera) -> View:
+    """The onboard camera as the painter needs it (robot frame)."""
+    return View(np.array(camera.mount_mm), camera.rotation()[:, 2], camera.project)
 
 
 def remote_polygons(camera: PinholeCamera, poses: Sequence[Pose]) -> Polygons:
