@@ -84,7 +84,8 @@ void bind_params(py::module_& m) {
       .def(py::init([](int image_width_px, int image_height_px, int roi_x_px, int roi_y_px,
                        int roi_width_px, int roi_height_px, int erode_iterations,
                        int dilate_iterations, double min_coverage, double max_dark_fraction,
-                       double min_contrast, int exit_min_run_px, int max_path_width_px) {
+                       double min_contrast, int exit_min_run_px, int max_path_width_px,
+                       int shading_radius_px, double max_tape_ratio) {
              LineParams p;
              p.image_width_px = image_width_px;
              p.image_height_px = image_height_px;
@@ -99,6 +100,8 @@ void bind_params(py::module_& m) {
              p.min_contrast = min_contrast;
              p.exit_min_run_px = exit_min_run_px;
              p.max_path_width_px = max_path_width_px;
+             p.shading_radius_px = shading_radius_px;
+             p.max_tape_ratio = max_tape_ratio;
              return p;
            }),
            py::kw_only(), py::arg("image_width_px") = d.image_width_px,
@@ -112,6 +115,8 @@ void bind_params(py::module_& m) {
            py::arg("min_contrast") = d.min_contrast,
            py::arg("exit_min_run_px") = d.exit_min_run_px,
            py::arg("max_path_width_px") = d.max_path_width_px,
+           py::arg("shading_radius_px") = d.shading_radius_px,
+           py::arg("max_tape_ratio") = d.max_tape_ratio,
            "Any fields by keyword, the rest the demo's defaults; not validated here (validate(), "
            "LinePipeline and process_reference do).")
       .def_readwrite("image_width_px", &LineParams::image_width_px)
@@ -127,6 +132,8 @@ void bind_params(py::module_& m) {
       .def_readwrite("min_contrast", &LineParams::min_contrast)
       .def_readwrite("exit_min_run_px", &LineParams::exit_min_run_px)
       .def_readwrite("max_path_width_px", &LineParams::max_path_width_px)
+      .def_readwrite("shading_radius_px", &LineParams::shading_radius_px)
+      .def_readwrite("max_tape_ratio", &LineParams::max_tape_ratio)
       .def("validate", &agv::line::validate, "Raises ValueError naming a bad field.")
       .def(
           "filter_margin_px",

@@ -92,6 +92,8 @@ class LineParams:
     min_contrast: float
     exit_min_run_px: int
     max_path_width_px: int
+    shading_radius_px: int
+    max_tape_ratio: float
     def __init__(
         self,
         *,
@@ -108,6 +110,8 @@ class LineParams:
         min_contrast: float = ...,
         exit_min_run_px: int = ...,
         max_path_width_px: int = ...,
+        shading_radius_px: int = ...,
+        max_tape_ratio: float = ...,
     ) -> None: ...
     def validate(self) -> None:
         """Raises ValueError naming a bad field."""

@@ -26,7 +26,7 @@ using agv_test::scene;
 
 // Parameter sets whose ROIs touch each image edge, span the whole width, or are 3 px wide.
 std::vector<LineParams> edge_variants() {
-  std::vector<LineParams> v(7);
+  std::vector<LineParams> v(7);  // shading on (the default), then the same with it off
   v[1].roi_x_px = 0;  // left and bottom edges
   v[1].roi_y_px = 210;
   v[2].roi_x_px = 263;  // right edge, a width that ends inside a 32-pixel vector
@@ -43,6 +43,10 @@ std::vector<LineParams> edge_variants() {
   v[5].dilate_iterations = 0;
   v[6].erode_iterations = 50;  // the widest filters: the margin covers the whole frame
   v[6].dilate_iterations = 50;
+  for (int i = 0; i < 7; ++i) {  // the same with shading off: one Otsu threshold
+    v.push_back(v[static_cast<std::size_t>(i)]);
+    v.back().shading_radius_px = 0;
+  }
   return v;
 }
 
@@ -89,7 +93,7 @@ TEST(CodePath, PortableEqualsBestAndReference) {
       ++compared;
     }
   }
-  EXPECT_EQ(compared, 7 * 21);
+  EXPECT_EQ(compared, 14 * 21);
 }
 
 // Seeded random valid parameters: any ROI inside the frame, any filter sizes up to 20.
@@ -102,6 +106,8 @@ LineParams random_params(cv::RNG& rng) {
   p.erode_iterations = rng.uniform(0, 21);
   p.dilate_iterations = rng.uniform(0, 21);
   p.max_dark_fraction = rng.uniform(0.05, 1.0);
+  p.shading_radius_px = rng.uniform(0, 3) == 0 ? 0 : rng.uniform(1, 40);
+  p.max_tape_ratio = rng.uniform(0.2, 1.0);
   return p;
 }
 

@@ -262,15 +262,22 @@ TEST(FastEqualsReference, OnGlareFrames) {
   EXPECT_EQ(compared, 24);
 }
 
+// Otsu's path (shading off).
+LineParams otsu_params() {
+  LineParams p;
+  p.shading_radius_px = 0;
+  return p;
+}
+
 // Plain Otsu splits the glare off the rest; splitting the dark class again finds the tape.
 TEST(Glare, TheDarkClassIsSplitAgainUntilItIsTheTape) {
   cv::RNG rng(15);
   const cv::Mat f = agv_test::glare_scene(rng, 110, false, false);
-  LineParams plain;
+  LineParams plain = otsu_params();
   plain.max_dark_fraction = 1.0;
   LineObservation fooled, obs;
   ASSERT_EQ(LinePipeline(plain).process(f, fooled), FrameStatus::ok);
-  ASSERT_EQ(LinePipeline().process(f, obs), FrameStatus::ok);
+  ASSERT_EQ(LinePipeline(otsu_params()).process(f, obs), FrameStatus::ok);
   EXPECT_GT(fooled.coverage, 0.6);  // without the split the glare makes the floor "dark"
   EXPECT_GT(std::abs(fooled.centroid_x_px - 110.0), 10.0);
   ASSERT_TRUE(obs.path_found);
@@ -288,16 +295,61 @@ TEST(Glare, FloorAndGlareAloneIsUnusableNotAPath) {
   cv::Mat f = scene(rng, 150, false, false, false);
   f(cv::Rect(0, 150, 300, 150)).setTo(cv::Scalar(170, 185, 195));  // no tape near the ROI
   agv_test::add_glare(f, cv::Point(150, 225), 30);
-  LineParams plain;
+  LineParams plain = otsu_params();
   plain.max_dark_fraction = 1.0;
-  LineObservation fooled, obs;
+  LineObservation fooled, obs, shaded;
   ASSERT_EQ(LinePipeline(plain).process(f, fooled), FrameStatus::ok);
-  ASSERT_EQ(LinePipeline().process(f, obs), FrameStatus::ok);
+  ASSERT_EQ(LinePipeline(otsu_params()).process(f, obs), FrameStatus::ok);
   EXPECT_TRUE(fooled.path_found);  // floor vs glare has contrast enough to pass as a path
   EXPECT_GT(fooled.coverage, 0.6);
   EXPECT_FALSE(obs.path_found);
   EXPECT_FALSE(obs.terminal);
   EXPECT_GT(obs.coverage, 0.6);  // the last split that had contrast, reported as it is
+  // against the floor around each pixel, floor and glare hold nothing dark: no path, a terminal
+  ASSERT_EQ(LinePipeline().process(f, shaded), FrameStatus::ok);
+  EXPECT_FALSE(shaded.path_found);
+  EXPECT_TRUE(shaded.terminal);
+  EXPECT_LT(shaded.coverage, 0.01);
+}
+
+// A hard shadow (35 % of the light) over the left of the ROI: one Otsu threshold takes the
+// shadowed floor for the path; against the floor around each pixel only the tape is dark.
+TEST(Shading, AHardShadowIsNotThePath) {
+  cv::RNG rng(21);
+  cv::Mat f = scene(rng, 170, true, false, false);
+  cv::Mat left = f(cv::Rect(0, 0, 120, 300));
+  left.convertTo(left, -1, 0.35);
+  LineObservation plain, shaded;
+  ASSERT_EQ(LinePipeline(otsu_params()).process(f, plain), FrameStatus::ok);
+  ASSERT_EQ(LinePipeline().process(f, shaded), FrameStatus::ok);
+  EXPECT_GT(std::abs(plain.centroid_x_px - 170.0), 20.0);
+  ASSERT_TRUE(shaded.path_found);
+  EXPECT_NEAR(shaded.centroid_x_px, 170.0, 1.0);
+  EXPECT_LT(shaded.coverage, 0.2);
+  EXPECT_GT(shaded.contrast, 100.0);  // the tape is well under half its floor's light
+}
+
+// The shading step on both code paths and in the reference, for radii from 1 to beyond the ROI
+// and several ratios, on scenes with shadows and glare.
+TEST(Shading, FastEqualsReferenceForRadiiAndRatios) {
+  cv::RNG rng(22);
+  int compared = 0;
+  for (const int radius : {1, 7, 20, 31, 120}) {
+    for (const double ratio : {0.3, 0.45, 0.8, 1.0}) {
+      LineParams p;
+      p.shading_radius_px = radius;
+      p.max_tape_ratio = ratio;
+      LinePipeline best(p), portable(p);
+      portable.set_code_path(agv::line::CodePath::portable);
+      cv::Mat f = agv_test::glare_scene(rng, rng.uniform(60, 240), compared % 2 == 0, false);
+      cv::Mat band = f(cv::Rect(rng.uniform(0, 200), 0, 100, 300));
+      band.convertTo(band, -1, 0.4);
+      expect_fast_equals_reference(best, f);
+      expect_fast_equals_reference(portable, f);
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 20);
 }
 
 // A bare floor splits into two noise classes without contrast: a terminal, split or not.
@@ -414,6 +466,24 @@ TEST(Params, ImageSidesNearIntMaxAreRefused) {
   p.image_height_px = 65536;
   p.roi_y_px = 65536 - p.roi_height_px;
   EXPECT_NO_THROW(LinePipeline{p});  // the largest side still works
+}
+
+TEST(Params, ShadingFieldsAreValidated) {
+  LineParams p;
+  p.shading_radius_px = -1;
+  try {
+    agv::line::validate(p);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("shading_radius_px = -1"), std::string::npos) << e.what();
+  }
+  p = LineParams{};
+  p.max_tape_ratio = 0.0;
+  EXPECT_THROW(agv::line::validate(p), std::invalid_argument);
+  p.max_tape_ratio = 1.5;
+  EXPECT_THROW(LinePipeline{p}, std::invalid_argument);
+  p.max_tape_ratio = 0.5;
+  EXPECT_EQ(agv::line::tape_ratio_256(p), 128);
 }
 
 TEST(Params, MarginIsWhatTheFiltersRead) {

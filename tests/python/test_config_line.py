@@ -41,8 +41,9 @@ def test_the_glare_rule_is_line_max_dark_fraction() -> None:
     spec = sf.with_glare(rng, sf.random_spec(rng, sf.FrameKind.straight))
     frame = sf.render(spec).image
     guarded = make_pipeline(AgvConfig().line).process(frame)
-    plain = make_pipeline(apply_overrides(AgvConfig(), ["line.max_dark_fraction=1"]).line)
-    fooled = plain.process(frame)
+    plain_params = apply_overrides(AgvConfig(), ["line.max_dark_fraction=1"]).line.to_params()
+    plain_params.shading_radius_px = 0  # one Otsu threshold for the ROI: where the rule applies
+    fooled = LinePipeline(plain_params).process(frame)
     assert guarded.path_found and abs(guarded.centroid_x_px - sf.render(spec).centre_x_px) < 5.0
     assert fooled.coverage > 0.6  # plain Otsu took the floor for the path
     assert repr(guarded) == repr(LinePipeline().process(frame))

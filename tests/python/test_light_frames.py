@@ -13,7 +13,7 @@ from agv.sim.light_conditions import CONDITIONS
 from agv.vision import LinePipeline
 
 # the conditions the C++ pipeline does not hold yet (lost views or centres off by more than 2 px)
-NOT_YET = {"hard_shadows", "arm_shadow", "dim_noise", "tape_glare"}
+NOT_YET = {"arm_shadow", "tape_glare"}
 
 
 def test_the_truth_moves_with_the_offset_and_is_symmetric() -> None:

@@ -138,28 +138,79 @@ def is_right(obs: _core.LineObservation, frame: sf.SyntheticFrame) -> bool:
 
 @pytest.mark.parametrize("kind", list(sf.FrameKind))
 def test_glare_keeps_the_centre_within_2px_and_the_class(pipeline: LinePipeline, kind):
-    """A saturated glare spot no longer fools Otsu; plain Otsu (max_dark_fraction 1) it does."""
-    plain = LinePipeline(LineParams(max_dark_fraction=1.0))
+    """A saturated glare spot fools neither the shaded pipeline nor Otsu split again under glare;
+    plain Otsu (shading off, max_dark_fraction 1) it does."""
+    plain = LinePipeline(LineParams(max_dark_fraction=1.0, shading_radius_px=0))
+    otsu = LinePipeline(LineParams(shading_radius_px=0))
     rng = np.random.default_rng(200 + list(sf.FrameKind).index(kind))
     frames = [sf.render(sf.with_glare(rng, sf.random_spec(rng, kind))) for _ in range(12)]
     for frame in frames:
         obs = pipeline.process(frame.image)
         assert is_right(obs, frame), (frame.spec, obs)
         assert not obs.path_found or obs.coverage <= 0.6  # a path never covers most of the ROI
+        assert is_right(otsu.process(frame.image), frame), frame.spec
     fooled = [not is_right(plain.process(f.image), f) for f in frames]
     assert sum(fooled) >= 6  # the frames are hard: without the split at least half go wrong
 
 
-def test_glare_alone_is_an_unusable_view_not_a_path_of_95_percent(pipeline: LinePipeline):
-    """Floor and glare alone look like tape filling the view: neither path nor terminal."""
+def test_glare_alone_is_a_terminal_not_a_path_of_95_percent(pipeline: LinePipeline):
+    """Floor and glare alone: against the floor around each pixel nothing is dark (a terminal);
+    one Otsu threshold takes them for tape filling the view (split again: neither path nor
+    terminal)."""
     spec = sf.FrameSpec(kind=sf.FrameKind.terminal, brightness=0.7, glare_radius_px=25.0, seed=5)
     frame = sf.render(spec)
-    plain = LinePipeline(LineParams(max_dark_fraction=1.0)).process(frame.image)
-    assert plain.path_found and plain.coverage > 0.9  # the reported failure
+    plain = LinePipeline(LineParams(max_dark_fraction=1.0, shading_radius_px=0))
+    assert plain.process(frame.image).path_found  # the reported failure
+    assert plain.process(frame.image).coverage > 0.9
+    otsu = LinePipeline(LineParams(shading_radius_px=0)).process(frame.image)
+    assert not otsu.path_found and not otsu.terminal
     obs = pipeline.process(frame.image)
-    assert not obs.path_found and not obs.terminal
+    assert not obs.path_found and obs.terminal and obs.coverage < 0.01
     bare = pipeline.process(sf.render(dataclasses.replace(spec, glare_radius_px=0.0)).image)
-    assert not bare.path_found and bare.terminal  # without the glare: a terminal
+    assert not bare.path_found and bare.terminal  # without the glare: a terminal too
+
+
+HARSH = [light for light in sf.Light if light is not sf.Light.nominal]
+
+
+@pytest.mark.parametrize("light", HARSH)
+def test_harsh_light_keeps_the_centre_within_2px(pipeline: LinePipeline, light: sf.Light):
+    """Each harsh light condition, over every kind with a path: the centre within 2 px of the
+    truth; one Otsu threshold for the whole ROI (shading off) misses it under some of them."""
+    kinds = [k for k in sf.FrameKind if k is not sf.FrameKind.terminal]
+    rng = np.random.default_rng(700 + list(sf.Light).index(light))
+    specs = [sf.random_spec(rng, kinds[i % len(kinds)]) for i in range(2 * len(kinds))]
+    for spec in specs:
+        frame = sf.render(dataclasses.replace(spec, light=light))
+        obs = pipeline.process(frame.image)
+        assert obs.path_found and not obs.terminal, frame.spec
+        assert abs(obs.centroid_x_px - frame.centre_x_px) <= 2.0, (frame.spec, obs)
+
+
+@pytest.mark.parametrize("light", [sf.Light.hard_shadow, sf.Light.uneven_floor])
+def test_one_otsu_threshold_fails_where_shading_holds(light: sf.Light):
+    """The conditions that made the shading step necessary: plain Otsu misses or moves the centre
+    by more than 2 px on at least a third of the frames."""
+    otsu = LinePipeline(LineParams(shading_radius_px=0))
+    rng = np.random.default_rng(800 + list(sf.Light).index(light))
+    frames = [
+        sf.render(dataclasses.replace(sf.random_spec(rng, sf.FrameKind.straight), light=light))
+        for _ in range(12)
+    ]
+    wrong = 0
+    for frame in frames:
+        obs = otsu.process(frame.image)
+        wrong += not obs.path_found or abs(obs.centroid_x_px - frame.centre_x_px) > 2.0
+    assert wrong >= 4
+
+
+def test_harsh_light_frames_are_seeded_and_differ_from_nominal():
+    spec = sf.FrameSpec(offset_px=10.0, seed=3)
+    for light in HARSH:
+        a = sf.render(dataclasses.replace(spec, light=light)).image
+        b = sf.render(dataclasses.replace(spec, light=light)).image
+        assert np.array_equal(a, b), light
+        assert not np.array_equal(a, sf.render(spec).image), light
 
 
 def test_grey_frames_give_the_same_observation(pipeline: LinePipeline):

@@ -87,8 +87,82 @@ void binarize_and_count_portable(const cv::Mat& grey, int t, int x0, int width, 
   binarize_and_count_body(grey, t, x0, width, binary, row_n, column_n, column_8);
 }
 
+// One row of binarize_by_ratio, all in uint16 (the form compilers vectorise; restrict
+// parameters, as on local pointers they stop short of it).
+AGV_LINE_ALWAYS_INLINE inline void ratio_row(const std::uint8_t* __restrict g,
+                                             const std::uint8_t* __restrict f,
+                                             std::uint16_t ratio, std::uint8_t* __restrict b,
+                                             std::uint8_t* __restrict c8,
+                                             std::uint16_t* __restrict cd,
+                                             std::uint16_t* __restrict cf, int cols) {
+  AGV_LINE_UNROLL4
+  for (int x = 0; x < cols; ++x) {
+    const std::uint16_t gx = g[x], fx = f[x];
+    const auto scaled = static_cast<std::uint16_t>(gx << 8);
+    const auto bound = static_cast<std::uint16_t>(ratio * fx);
+    const std::uint16_t dark = scaled < bound ? 0xFFFF : 0;
+    b[x] = static_cast<std::uint8_t>(dark);
+    c8[x] = static_cast<std::uint8_t>(c8[x] - static_cast<std::uint8_t>(dark));
+    cd[x] = static_cast<std::uint16_t>(cd[x] + (static_cast<std::uint16_t>(fx - gx) & dark));
+    cf[x] = static_cast<std::uint16_t>(cf[x] + (fx & dark));
+  }
+}
+
+// binarize_by_ratio's loop, compiled twice below: the test in 16-bit arithmetic (256 x 255 fits),
+// the dark pixels' depth below the floor and the floor gathered per column in uint16 (255 rows
+// x 255 fit).
+AGV_LINE_ALWAYS_INLINE inline void binarize_by_ratio_body(
+    const cv::Mat& grey, const cv::Mat& floor, int ratio_256, int vector_cols, cv::Mat& binary,
+    int* row_n, int* column_n, long long& depth_sum, long long& floor_sum, std::uint8_t* column_8,
+    std::uint16_t* column_depth, std::uint16_t* column_floor) {
+  const auto ratio = static_cast<std::uint16_t>(ratio_256);
+  const int rows = grey.rows, cols = grey.cols;
+  std::fill_n(column_n, cols, 0);
+  std::fill_n(column_8, vector_cols, 0);
+  std::fill_n(column_depth, vector_cols, 0);
+  std::fill_n(column_floor, vector_cols, 0);
+  depth_sum = floor_sum = 0;
+  for (int y = 0; y < rows; ++y) {
+    std::uint8_t* b = binary.ptr<std::uint8_t>(y);
+    ratio_row(grey.ptr<std::uint8_t>(y), floor.ptr<std::uint8_t>(y), ratio, b, column_8,
+              column_depth, column_floor, vector_cols);
+    row_n[y] = static_cast<int>(count_set_bytes(b, cols));
+    if (y % 255 == 254 || y == rows - 1) {
+      for (int x = 0; x < cols; ++x) {
+        column_n[x] += column_8[x];
+        depth_sum += column_depth[x];
+        floor_sum += column_floor[x];
+      }
+      std::fill_n(column_8, vector_cols, 0);
+      std::fill_n(column_depth, vector_cols, 0);
+      std::fill_n(column_floor, vector_cols, 0);
+    }
+  }
+}
+
+#if AGV_LINE_AVX2_DISPATCH
+__attribute__((target("avx2"))) void binarize_by_ratio_avx2(
+    const cv::Mat& grey, const cv::Mat& floor, int ratio_256, int vector_cols, cv::Mat& binary,
+    int* row_n, int* column_n, long long& depth_sum, long long& floor_sum, std::uint8_t* column_8,
+    std::uint16_t* column_depth, std::uint16_t* column_floor) {
+  binarize_by_ratio_body(grey, floor, ratio_256, vector_cols, binary, row_n, column_n, depth_sum,
+                         floor_sum, column_8, column_depth, column_floor);
+}
+#endif
+
+void binarize_by_ratio_portable(const cv::Mat& grey, const cv::Mat& floor, int ratio_256,
+                                int vector_cols, cv::Mat& binary, int* row_n, int* column_n,
+                                long long& depth_sum, long long& floor_sum,
+                                std::uint8_t* column_8, std::uint16_t* column_depth,
+                                std::uint16_t* column_floor) {
+  binarize_by_ratio_body(grey, floor, ratio_256, vector_cols, binary, row_n, column_n, depth_sum,
+                         floor_sum, column_8, column_depth, column_floor);
+}
+
 }  // namespace
 
+// Bins before the first and after the last filled one change nothing: before it q1 = 0, after
+// it q2 = 0, and both skip the update. So only [first, last] is visited, with the same arithmetic.
 int otsu_from_histogram(const std::array<int, 256>& hist, int total, double& contrast) {
   int first = 0, last = 255;
   while (first < 255 && hist[first] == 0) ++first;
@@ -174,6 +248,42 @@ void binarize_and_count(const cv::Mat& grey, int threshold, int x0, int width, c
   binarize_and_count_portable(grey, threshold, x0, width, binary, row_n, column_n, column_8);
 }
 
+void binarize_by_ratio(const cv::Mat& grey, const cv::Mat& floor, int ratio_256, int vector_cols,
+                       cv::Mat& binary, int* row_n, int* column_n, long long& depth_sum,
+                       long long& floor_sum, std::uint8_t* column_8,
+                       std::uint16_t* column_depth, std::uint16_t* column_floor,
+                       bool use_avx2) noexcept {
+#if AGV_LINE_AVX2_DISPATCH
+  if (use_avx2) {
+    binarize_by_ratio_avx2(grey, floor, ratio_256, vector_cols, binary, row_n, column_n,
+                           depth_sum, floor_sum, column_8, column_depth, column_floor);
+    return;
+  }
+#else
+  (void)use_avx2;
+#endif
+  binarize_by_ratio_portable(grey, floor, ratio_256, vector_cols, binary, row_n, column_n,
+                             depth_sum, floor_sum, column_8, column_depth, column_floor);
+}
+
+// Sum of the x of the dark pixels of a binary row of w pixels (each 0 or 255), eight at a time:
+// a word's x0 * count plus the sum of j * bit j, which the multiply by bytes (7, 6, ..., 0) adds
+// into its top byte (every byte of the product stays below 256: no carry between them).
+long long dark_x_sum(const std::uint8_t* b, int w) noexcept {
+  constexpr std::uint64_t kLowBits = 0x0101010101010101ULL, kIndices = 0x0001020304050607ULL;
+  long long sum = 0;
+  int x = 0;
+  for (; x + 8 <= w; x += 8) {
+    std::uint64_t word;
+    std::memcpy(&word, b + x, 8);
+    const std::uint64_t bits = word & kLowBits;
+    sum += static_cast<long long>(x) * static_cast<long long>((bits * kLowBits) >> 56) +
+           static_cast<long long>((bits * kIndices) >> 56);
+  }
+  for (; x < w; ++x) sum += b[x] != 0 ? x : 0;
+  return sum;
+}
+
 }  // namespace detail
 
 namespace {
@@ -256,24 +366,6 @@ Moments all_moments(int w, int h, const int* row_n, const int* column_n) {
   return m;
 }
 
-// Sum of the x of the dark pixels of a binary row of w pixels (each 0 or 255), eight at a time:
-// a word's x0 * count plus the sum of j * bit j, which the multiply by bytes (7, 6, ..., 0) adds
-// into its top byte (every byte of the product stays below 256: no carry between them).
-long long dark_x_sum(const std::uint8_t* b, int w) {
-  constexpr std::uint64_t kLowBits = 0x0101010101010101ULL, kIndices = 0x0001020304050607ULL;
-  long long sum = 0;
-  int x = 0;
-  for (; x + 8 <= w; x += 8) {
-    std::uint64_t word;
-    std::memcpy(&word, b + x, 8);
-    const std::uint64_t bits = word & kLowBits;
-    sum += static_cast<long long>(x) * static_cast<long long>((bits * kLowBits) >> 56) +
-           static_cast<long long>((bits * kIndices) >> 56);
-  }
-  for (; x < w; ++x) sum += b[x] != 0 ? x : 0;
-  return sum;
-}
-
 // Moments of the rows that hold a branch (wider than the path) and of the kBranchGuardRows rows
 // on either side: they would pull the centre toward the branch.
 Moments branch_moments(const cv::Mat& binary, const int* row_n, int max_path_width_px) {
@@ -287,7 +379,7 @@ Moments branch_moments(const cv::Mat& binary, const int* row_n, int max_path_wid
     if (row_n[y] > max_path_width_px) last_wide = y;
     if (!near_wide || row_n[y] == 0) continue;
     m.n += row_n[y];
-    m.x += dark_x_sum(binary.ptr<std::uint8_t>(y), w);
+    m.x += detail::dark_x_sum(binary.ptr<std::uint8_t>(y), w);
     m.y += static_cast<long long>(row_n[y]) * y;
   }
   return m;

@@ -14,6 +14,7 @@ constexpr int kMaxRoiSidePx = 4096;
 // Largest image side: keeps the ROI plus its filter margin inside int (no overflow in the crop).
 constexpr int kMaxImageSidePx = 65536;
 constexpr int kMaxIterations = 50;
+constexpr int kMaxShadingRadiusPx = 200;
 
 // Throws std::invalid_argument "LineParams.<field> = <value> is invalid: <rule>".
 [[noreturn]] void bad_param(const char* field, double value, const std::string& rule) {
@@ -67,6 +68,13 @@ void validate(const LineParams& p) {
           "must be in [0, 255]");
   require(p.exit_min_run_px >= 1, "exit_min_run_px", p.exit_min_run_px, "must be >= 1");
   require(p.max_path_width_px >= 1, "max_path_width_px", p.max_path_width_px, "must be >= 1");
+  require_in(p.shading_radius_px, 0, kMaxShadingRadiusPx, "shading_radius_px");
+  require(p.max_tape_ratio > 0.0 && p.max_tape_ratio <= 1.0, "max_tape_ratio", p.max_tape_ratio,
+          "must be in (0, 1]");
+}
+
+int tape_ratio_256(const LineParams& p) noexcept {
+  return static_cast<int>(std::lround(256.0 * p.max_tape_ratio));
 }
 
 int filter_margin_px(const LineParams& p) noexcept {

@@ -10,6 +10,7 @@
 #include <opencv2/core/utility.hpp>
 
 #include <algorithm>
+#include <cstring>
 
 namespace agv::line {
 namespace {
@@ -44,9 +45,10 @@ AGV_LINE_ALWAYS_INLINE inline void grey_and_blur(const cv::Mat& crop, const Filt
   make_grey(0);
   for (int y = 0; y < h; ++y) {
     if (y + 1 < h) make_grey(y + 1);
-    detail::blur3_row(grey.ptr<std::uint8_t>(detail::reflect101(y - 1, h)),
-                      grey.ptr<std::uint8_t>(y), grey.ptr<std::uint8_t>(detail::reflect101(y + 1, h)),
-                      f.blurred->ptr<std::uint8_t>(y), f.blur_sums, w);
+    const std::uint8_t* up = grey.ptr<std::uint8_t>(detail::reflect101(y - 1, h));
+    const std::uint8_t* down = grey.ptr<std::uint8_t>(detail::reflect101(y + 1, h));
+    detail::blur3_row(up, grey.ptr<std::uint8_t>(y), down, f.blurred->ptr<std::uint8_t>(y),
+                      f.blur_sums, w);
   }
 }
 
@@ -79,6 +81,71 @@ void run_filters(const cv::Mat& crop, const FilterPlan& f, bool use_avx2) {
   (void)use_avx2;
 #endif
   filter_portable(crop, f);
+}
+
+// detail::floor_cap of grey, its rows summed over n >= grey.cols readable columns (whole
+// vectors) less the extra ones.
+AGV_LINE_ALWAYS_INLINE inline int floor_cap_wide(const cv::Mat& grey, int n) {
+  long long sum = 0;
+  for (int y = 0; y < grey.rows; ++y) {
+    const std::uint8_t* g = grey.ptr<std::uint8_t>(y);
+    unsigned row = 0;
+    AGV_LINE_UNROLL4
+    for (int x = 0; x < n; ++x) row += g[x];
+    for (int x = grey.cols; x < n; ++x) row -= g[x];
+    sum += row;
+  }
+  const long long total = static_cast<long long>(grey.rows) * grey.cols;
+  return static_cast<int>(std::min<long long>(255, 3 * sum / (2 * total)));
+}
+
+// Where the closing of the shading step reads and writes.
+struct ShadePlan {
+  const cv::Mat* filtered;  // the filtered ROI
+  cv::Mat* capped;          // the interior of max_pad
+  std::uint8_t* max_pad;  // the filtered ROI capped at floor_cap, padded
+  std::uint8_t* min_pad;  // its max filter, padded
+  std::uint8_t* work;
+  cv::Mat* max_out;  // the interior of min_pad
+  cv::Mat* floor;
+  int radius;
+  int vector_cols;  // the ROI's width rounded up to whole vectors, at most the slack
+};
+
+// The closing (max, then min, over the same square) of the filtered ROI, its edges replicated
+// outward (a shadow cut by the ROI's edge goes on beyond it); compiled twice below.
+// Rows are done in whole vectors (s.vector_cols), into slack that every buffer has: the filtered
+// ROI's row goes on in filtered_full_, the pads' borders are replicated again after.
+AGV_LINE_ALWAYS_INLINE inline void shading_body(const ShadePlan& s) {
+  const int h = s.floor->rows, w = s.floor->cols, r = s.radius, n = s.vector_cols;
+  const auto cap = static_cast<std::uint8_t>(floor_cap_wide(*s.filtered, n));
+  for (int y = 0; y < h; ++y)
+    detail::cap_row(s.filtered->ptr<std::uint8_t>(y), cap, s.capped->ptr<std::uint8_t>(y),
+                    std::min(n, w + r));
+  detail::replicate_border(s.max_pad, h, w, r);
+  detail::rect_filter_padded<detail::MaxOp, true>(s.max_pad, w, r, s.work, *s.max_out,
+                                                  cv::Point(0, 0), std::min(n, w + r));
+  detail::replicate_border(s.min_pad, h, w, r);
+  detail::rect_filter_padded<detail::MinOp, true>(s.min_pad, w, r, s.work, *s.floor,
+                                                  cv::Point(0, 0), n);
+}
+
+#if AGV_LINE_AVX2_DISPATCH
+__attribute__((target("avx2"))) void shading_avx2(const ShadePlan& s) { shading_body(s); }
+#endif
+
+void shading_portable(const ShadePlan& s) { shading_body(s); }
+
+void run_shading(const ShadePlan& s, bool use_avx2) {
+#if AGV_LINE_AVX2_DISPATCH
+  if (use_avx2) {
+    shading_avx2(s);
+    return;
+  }
+#else
+  (void)use_avx2;
+#endif
+  shading_portable(s);
 }
 
 }  // namespace
@@ -175,9 +242,29 @@ void LinePipeline::resize_scratch() {
   blurred_ = detail::padded_interior(erode_pad_.data(), hc, wc, re);
   eroded_ = detail::padded_interior(dilate_pad_.data(), he, wc, rd);
   blur_sums_.assign(static_cast<std::size_t>(wc + 2), 0);
+  resize_shading();
   row_n_.assign(static_cast<std::size_t>(roi_.height), 0);
   column_n_.assign(static_cast<std::size_t>(roi_.width), 0);
   column_8_.assign(static_cast<std::size_t>(wc), 0);
+}
+
+void LinePipeline::resize_shading() {
+  const int rs = params_.shading_radius_px, h = roi_.height, w = roi_.width;
+  // whole vectors within the slack of filtered_ (its row in filtered_full_) and of binary_
+  vector_cols_ = std::min((w + 31) / 32 * 32, crop_.x + crop_.width - roi_.x);
+  column_8_.assign(static_cast<std::size_t>(std::max(vector_cols_, crop_.width)), 0);
+  column_depth_.assign(static_cast<std::size_t>(vector_cols_), 0);
+  column_floor_.assign(static_cast<std::size_t>(vector_cols_), 0);
+  if (rs == 0) return;
+  floor_full_ = cv::Mat::zeros(h, vector_cols_, CV_8UC1);
+  floor_ = floor_full_(cv::Rect(0, 0, w, h));
+  shade_pad_.assign(detail::padded_size(h, w, rs), 0);
+  shade_min_pad_.assign(detail::padded_size(h, w, rs), 0);
+  shade_work_.assign(detail::rect_filter_work_size(h, w, rs), 0);
+  detail::fill_border<detail::MaxOp>(shade_pad_.data(), h, w, rs);
+  detail::fill_border<detail::MinOp>(shade_min_pad_.data(), h, w, rs);
+  shade_in_ = detail::padded_interior(shade_pad_.data(), h, w, rs);
+  shade_max_ = detail::padded_interior(shade_min_pad_.data(), h, w, rs);
 }
 
 FrameStatus LinePipeline::process(const cv::Mat& frame, LineObservation& out) noexcept {
@@ -198,6 +285,10 @@ FrameStatus LinePipeline::process(const cv::Mat& frame, LineObservation& out) no
                         dilate_work_.data(),
                         blur_sums_.data()};
   run_filters(crop, plan, use_avx2_);
+  if (params_.shading_radius_px > 0) {
+    shade_and_binarize(out);
+    return FrameStatus::ok;
+  }
   double contrast = 0.0;
   const int threshold = detail::otsu_threshold_of(filtered_, params_.max_dark_fraction,
                                                   params_.min_contrast, contrast);
@@ -206,6 +297,20 @@ FrameStatus LinePipeline::process(const cv::Mat& frame, LineObservation& out) no
                              use_avx2_);
   observe_counts(binary_, row_n_.data(), column_n_.data(), threshold, contrast, params_, out);
   return FrameStatus::ok;
+}
+
+void LinePipeline::shade_and_binarize(LineObservation& out) noexcept {
+  const ShadePlan plan{&filtered_,         &shade_in_,  shade_pad_.data(),
+                       shade_min_pad_.data(), shade_work_.data(), &shade_max_,
+                       &floor_,             params_.shading_radius_px, vector_cols_};
+  run_shading(plan, use_avx2_);
+  const int ratio = tape_ratio_256(params_);
+  long long depth_sum = 0, floor_sum = 0;
+  detail::binarize_by_ratio(filtered_, floor_, ratio, vector_cols_, binary_, row_n_.data(),
+                            column_n_.data(), depth_sum, floor_sum, column_8_.data(),
+                            column_depth_.data(), column_floor_.data(), use_avx2_);
+  observe_counts(binary_, row_n_.data(), column_n_.data(), ratio,
+                 detail::relative_depth(depth_sum, floor_sum), params_, out);
 }
 
 void set_num_threads(int threads) { cv::setNumThreads(threads); }

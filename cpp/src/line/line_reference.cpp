@@ -3,6 +3,8 @@
 // the fast pipeline equals.
 #include <agv/line/line_pipeline.hpp>
 
+#include <agv/line/line_analysis.hpp>
+
 #include <opencv2/imgproc.hpp>
 
 #include <cstdint>
@@ -73,6 +75,32 @@ int dark_split(const cv::Mat& roi, const LineParams& p, cv::Mat& binary, double&
   return t;
 }
 
+// With shading on: the floor's light is the ROI's closing with the (2r+1)-square (its edges
+// replicated outward; a clone, not a view, so nothing outside the ROI is read) after capping it
+// at 1.5 x its mean (floor_cap), a pixel is dark
+// below max_tape_ratio of it, and the contrast is the dark pixels' depth below it as a share of
+// it. Returns the ratio in 1/256 (reported as the threshold).
+int shade_split(const cv::Mat& roi, const LineParams& p, cv::Mat& binary, double& contrast) {
+  const int r = p.shading_radius_px, ratio = tape_ratio_256(p);
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, {2 * r + 1, 2 * r + 1});
+  const cv::Mat grey = roi.clone();
+  cv::Mat capped = cv::min(grey, detail::floor_cap(grey)), lit, floor;
+  cv::dilate(capped, lit, square, {-1, -1}, 1, cv::BORDER_REPLICATE);
+  cv::erode(lit, floor, square, {-1, -1}, 1, cv::BORDER_REPLICATE);
+  binary = cv::Mat::zeros(grey.size(), CV_8UC1);
+  long long depth = 0, lit_sum = 0;
+  for (int y = 0; y < grey.rows; ++y)
+    for (int x = 0; x < grey.cols; ++x) {
+      const int g = grey.at<std::uint8_t>(y, x), f = floor.at<std::uint8_t>(y, x);
+      if (!detail::darker_than_floor(g, f, ratio)) continue;
+      binary.at<std::uint8_t>(y, x) = 255;
+      depth += f - g;
+      lit_sum += f;
+    }
+  contrast = detail::relative_depth(depth, lit_sum);
+  return ratio;
+}
+
 }  // namespace
 
 FrameStatus process_reference(const cv::Mat& frame, const LineParams& params,
@@ -86,7 +114,9 @@ FrameStatus process_reference(const cv::Mat& frame, const LineParams& params,
                                        params.roi_height_px));
   cv::Mat binary;
   double contrast = 0.0;
-  const int threshold = dark_split(roi, params, binary, contrast);
+  const int threshold = params.shading_radius_px > 0
+                            ? shade_split(roi, params, binary, contrast)
+                            : dark_split(roi, params, binary, contrast);
   observe_binary(binary, threshold, contrast, params, out);
   if (filtered_roi != nullptr) *filtered_roi = roi.clone();
   if (binary_roi != nullptr) *binary_roi = binary;

@@ -3,6 +3,9 @@
 A light textured floor (wood-like grain, vignetting, noise), a dark tape path of a given offset and
 angle, branches, junctions, corners and path ends, a dark horizon at the top as the tilted
 160-degree camera sees it, and optionally a saturated glare spot (a ceiling light's reflection).
+A harsh light condition (Light) may be laid over the scene: hard-edged shadows, spotlights, an
+exposure step seen by the rolling shutter, dim light with noise, mains flicker banding, motion blur,
+lamps mirrored by glossy tape, a floor lit unevenly; their sizes follow the simulator's conditions.
 Seeded: the same spec always gives the same frame.
 """
 
@@ -23,6 +26,20 @@ ROI_Y_PX = _PIPELINE.roi_y_px
 ROI_HEIGHT_PX = _PIPELINE.roi_height_px
 ROI_MID_Y_PX = ROI_Y_PX + (ROI_HEIGHT_PX - 1) / 2.0
 AXIS_X_PX = (FRAME_SIZE_PX - 1) / 2.0  # the image's vertical axis (pixel centres at integers)
+
+
+class Light(StrEnum):
+    """A harsh light condition laid over the frame (nominal: none)."""
+
+    nominal = "nominal"
+    hard_shadow = "hard_shadow"  # a shelf's or a person's hard-edged shadow (gain 0.3-0.45)
+    light_spots = "light_spots"  # hard-edged spotlights (gain 1.6-1.9) and a soft hot spot
+    exposure_step = "exposure_step"  # the exposure has halved or nearly doubled (saturating)
+    dim_noise = "dim_noise"  # about 40 % of the light, sensor noise 6-8 grey levels
+    flicker = "flicker"  # 100/120 Hz mains flicker, depth 0.3-0.4, banded by the rolling shutter
+    motion_blur = "motion_blur"  # a long exposure at cruise: streaks along the path, 8-14 px
+    tape_glare = "tape_glare"  # ceiling lamps mirrored by the glossy tape: bright streaks on it
+    uneven_floor = "uneven_floor"  # a strong brightness gradient across the view and wide pools
 
 
 class FrameKind(StrEnum):
@@ -54,6 +71,7 @@ class FrameSpec:
     glare_radius_px: float = 0.0  # a saturated specular spot of this radius (0: none)
     glare_x_px: float = AXIS_X_PX + 60.0  # its centre
     glare_y_px: float = ROI_MID_Y_PX
+    light: Light = Light.nominal  # a harsh light condition, seeded by seed
     seed: int = 0
 
 
@@ -75,10 +93,16 @@ def render(spec: FrameSpec) -> SyntheticFrame:
     tape = 38.0 + rng.uniform(-6.0, 6.0)
     grey = floor * (1.0 - alpha) + tape * alpha
     grey = _add_horizon(grey, rng)
+    light_rng = np.random.default_rng([spec.seed, 1 + list(Light).index(spec.light)])
+    grey = grey + _tape_glare(spec, light_rng, alpha)
+    grey = grey * _light_gain(spec, light_rng, size)
     grey = grey * _vignette(size) * spec.brightness + 255.0 * _glare_alpha(spec, size)
+    if spec.light is Light.motion_blur:  # streaks along the image's vertical (the path)
+        grey = cv2.blur(grey, (1, int(light_rng.integers(8, 15))), borderType=cv2.BORDER_REFLECT)
     tint = np.array([0.86, 0.96, 1.04])  # wood: less blue, more red
     bgr = grey[:, :, None] * tint[None, None, :]
-    bgr = bgr + rng.normal(0.0, spec.noise_std, bgr.shape)
+    noise_std = float(light_rng.uniform(6.0, 8.0)) if spec.light is Light.dim_noise else 0.0
+    bgr = bgr + rng.normal(0.0, max(spec.noise_std, noise_std), bgr.shape)
     image = np.clip(np.rint(bgr), 0, 255).astype(np.uint8)
     return SyntheticFrame(image=image, spec=spec, centre_x_px=_truth(spec))
 
@@ -207,6 +231,65 @@ def _glare_alpha(spec: FrameSpec, size: int) -> np.ndarray:
     ys, xs = np.mgrid[0:size, 0:size].astype(np.float64)
     dist = np.hypot(xs - spec.glare_x_px, ys - spec.glare_y_px)
     return np.clip((spec.glare_radius_px + 2.0 - dist) / 4.0, 0.0, 1.0)
+
+
+def _light_gain(spec: FrameSpec, rng: np.random.Generator, size: int) -> np.ndarray:
+    """The light condition's gain per pixel (1 where it adds nothing)."""
+    ys, xs = np.mgrid[0:size, 0:size].astype(np.float64)
+    gain = np.ones((size, size))
+    light = spec.light
+    if light is Light.hard_shadow:  # a shelf's bar or a person's body across the path
+        angle = rng.uniform(np.radians(35.0), np.radians(145.0))  # to the path (vertical)
+        cx = AXIS_X_PX + spec.offset_px + rng.uniform(-40.0, 40.0)
+        cy = ROI_MID_Y_PX + rng.uniform(-40.0, 40.0)
+        u = (xs - cx) * np.cos(angle) + (ys - cy) * np.sin(angle)  # across the shadow
+        v = -(xs - cx) * np.sin(angle) + (ys - cy) * np.cos(angle)  # along it
+        if rng.random() < 0.5:
+            inside = np.abs(u) < rng.uniform(60.0, 110.0)  # a shelf: a long hard bar
+        else:
+            inside = (u / rng.uniform(100.0, 150.0)) ** 2 + (v / rng.uniform(180.0, 260.0)) ** 2 < 1
+        gain = np.where(inside, rng.uniform(0.3, 0.45), 1.0)
+    elif light is Light.light_spots:
+        for _ in range(int(rng.integers(1, 3))):
+            cx, cy, r = rng.uniform(40.0, 260.0), rng.uniform(170.0, 280.0), rng.uniform(20, 45)
+            disc = np.hypot(xs - cx, ys - cy) < r
+            gain = np.where(disc, gain * rng.uniform(1.6, 1.9), gain)
+        cx, cy = rng.uniform(60.0, 240.0), rng.uniform(180.0, 270.0)
+        gain = gain * (1.0 + 0.6 * np.exp(-((xs - cx) ** 2 + (ys - cy) ** 2) / (2 * 40.0**2)))
+    elif light is Light.exposure_step:  # the exposure has just jumped: about half or double
+        gain = gain * (rng.uniform(1.6, 1.9) if rng.random() < 0.5 else rng.uniform(0.4, 0.55))
+    elif light is Light.dim_noise:
+        gain = gain * rng.uniform(0.4, 0.45)
+    elif light is Light.flicker:  # rows read over 20 ms: 100 or 120 Hz is 2 to 2.4 periods
+        periods = 2.0 if rng.random() < 0.5 else 2.4
+        depth = rng.uniform(0.3, 0.4)
+        gain = 1.0 - depth * 0.5 * (
+            1.0 + np.sin(2 * np.pi * periods * ys / size + rng.uniform(0, 7))
+        )
+    elif light is Light.uneven_floor:
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        ramp = ((xs - AXIS_X_PX) * np.cos(angle) + (ys - AXIS_X_PX) * np.sin(angle)) / size
+        gain = 0.9 + rng.uniform(0.5, 0.7) * ramp
+        for _ in range(2):
+            cx, cy, r = rng.uniform(0.0, 300.0), rng.uniform(150.0, 300.0), rng.uniform(50, 90)
+            pool = np.exp(-((xs - cx) ** 2 + (ys - cy) ** 2) / (2 * r**2))
+            gain = gain * (1.0 + (rng.choice([0.5, 1.5]) - 1.0) * pool)
+    return gain
+
+
+def _tape_glare(spec: FrameSpec, rng: np.random.Generator, alpha: np.ndarray) -> np.ndarray:
+    """Lamps mirrored by the glossy tape: bright streaks along it, on the tape only."""
+    if spec.light is not Light.tape_glare:
+        return np.zeros_like(alpha)
+    size = alpha.shape[0]
+    ys, xs = np.mgrid[0:size, 0:size].astype(np.float64)
+    glare = np.zeros_like(alpha)
+    for _ in range(int(rng.integers(1, 3))):
+        cy = rng.uniform(ROI_Y_PX, ROI_Y_PX + ROI_HEIGHT_PX)
+        cx = AXIS_X_PX + spec.offset_px + rng.uniform(-4.0, 4.0)
+        rx, ry = rng.uniform(3.0, 6.0), rng.uniform(8.0, 16.0)
+        glare += np.exp(-(((xs - cx) / rx) ** 2 + ((ys - cy) / ry) ** 2))
+    return rng.uniform(0.7, 0.9) * 255.0 * np.clip(glare, 0.0, 1.0) * alpha
 
 
 def _vignette(size: int) -> np.ndarray:

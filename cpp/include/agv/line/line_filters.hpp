@@ -69,7 +69,9 @@ template <class Op>
 AGV_LINE_ALWAYS_INLINE inline void column_filter(const std::uint8_t* src, std::size_t stride,
                                                  std::size_t n, int n_out, int k,
                                                  std::uint8_t* dst, std::uint8_t* scratch) {
-  const auto row = [stride](auto* base, int i) { return base + static_cast<std::size_t>(i) * stride; };
+  const auto row = [stride](auto* base, int i) {
+    return base + static_cast<std::size_t>(i) * stride;
+  };
   const auto tmp = [n, scratch](int i) { return scratch + static_cast<std::size_t>(i) * n; };
   if (k == 1) {
     for (int y = 0; y < n_out; ++y) std::memcpy(row(dst, y), row(src, y), n);
@@ -109,6 +111,22 @@ inline void fill_border(std::uint8_t* pad, int h, int w, int r) {
   }
 }
 
+// Sets the r-pixel border of a padded h x w image to copies of the nearest interior pixel
+// (BORDER_REPLICATE): each interior row's ends, then whole rows above and below.
+inline void replicate_border(std::uint8_t* pad, int h, int w, int r) {
+  if (r == 0) return;
+  const std::size_t wp = static_cast<std::size_t>(w + 2 * r);
+  for (int y = r; y < h + r; ++y) {
+    std::uint8_t* row = pad + y * wp;
+    std::memset(row, row[r], static_cast<std::size_t>(r));
+    std::memset(row + r + w, row[r + w - 1], static_cast<std::size_t>(r));
+  }
+  for (int y = 0; y < r; ++y) {
+    std::memcpy(pad + y * wp, pad + r * wp, wp);
+    std::memcpy(pad + (h + r + y) * wp, pad + (h + r - 1) * wp, wp);
+  }
+}
+
 // A cv::Mat header (no allocation, no ownership) over the interior of a padded image.
 inline cv::Mat padded_interior(std::uint8_t* pad, int h, int w, int r) {
   const std::size_t wp = static_cast<std::size_t>(w + 2 * r);
@@ -118,21 +136,31 @@ inline cv::Mat padded_interior(std::uint8_t* pad, int h, int w, int r) {
 // dst = op over the (2r+1)-square around each pixel of the padded image pad, w pixels wide
 // (its border holding Op's identity, left untouched); dst(y, x) is centred on pixel
 // (y + offset.y, x + offset.x). work is scratch of rect_filter_work_size(dst.rows, w, r) bytes.
+// With out_cols > dst.cols, up to out_cols columns are written (dst's rows must have room).
 // Down the columns only the w interior columns are filtered (a row of w = 32 n pixels is then
 // whole vectors); the border columns of work are set to the identity instead. Each doubling step
 // along the rows is one long loop over the whole image: rows are short, and per-row loops cost
 // more in overhead than in work.
-template <class Op>
+template <class Op, bool kReplicated = false>
 AGV_LINE_ALWAYS_INLINE inline void rect_filter_padded(const std::uint8_t* pad, int w, int r,
                                                       std::uint8_t* work, cv::Mat& dst,
-                                                      cv::Point offset) {
+                                                      cv::Point offset, int out_cols = 0) {
   const std::size_t wp = static_cast<std::size_t>(w + 2 * r), k = 2 * r + 1;
   const std::size_t n_out = static_cast<std::size_t>(dst.rows) * wp;
   std::uint8_t* out = work;  // row y: op over the k rows of pad from offset.y + y
-  column_filter<Op>(pad + static_cast<std::size_t>(offset.y) * wp + r, wp,
-                    static_cast<std::size_t>(w), dst.rows, static_cast<int>(k), out + r,
-                    work + n_out);
-  if (r > 0) {  // a row's right border and the next row's left border are adjacent
+  // columns up to the next multiple of 32 where the right border is that wide: the filter of a
+  // border column is the identity, which the border gets again below
+  const std::size_t columns = std::min((static_cast<std::size_t>(w) + 31) / 32 * 32,
+                                       static_cast<std::size_t>(w + r));
+  column_filter<Op>(pad + static_cast<std::size_t>(offset.y) * wp + r, wp, columns, dst.rows,
+                    static_cast<int>(k), out + r, work + n_out);
+  if (kReplicated) {  // the border columns of pad repeat its edge columns: so do work's
+    for (int y = 0; y < dst.rows && r > 0; ++y) {
+      std::uint8_t* row = out + y * wp;
+      std::memset(row, row[r], static_cast<std::size_t>(r));
+      std::memset(row + r + w, row[r + w - 1], static_cast<std::size_t>(r));
+    }
+  } else if (r > 0) {  // a row's right border and the next row's left border are adjacent
     std::memset(out, Op::identity, static_cast<std::size_t>(r));
     for (int y = 0; y < dst.rows; ++y)
       std::memset(out + y * wp + r + w, Op::identity,
@@ -142,9 +170,12 @@ AGV_LINE_ALWAYS_INLINE inline void rect_filter_padded(const std::uint8_t* pad, i
   // next row is never read
   std::size_t s = 1;
   for (; 2 * s <= k; s *= 2) combine_shifted<Op>(out, s, n_out - s);
+  // out_cols > dst.cols: whole vectors, into dst's rows' slack (which the caller provides)
+  const int room = static_cast<int>(wp - (k - s)) - offset.x;
+  const int cols = std::max(dst.cols, std::min(out_cols, room));
   for (int y = 0; y < dst.rows; ++y) {
     const std::uint8_t* a = out + y * wp + offset.x;
-    combine_rows<Op>(a, a + (k - s), dst.ptr<std::uint8_t>(y), dst.cols);
+    combine_rows<Op>(a, a + (k - s), dst.ptr<std::uint8_t>(y), cols);
   }
 }
 
@@ -153,7 +184,7 @@ AGV_LINE_ALWAYS_INLINE inline void rect_filter_padded(const std::uint8_t* pad, i
 inline std::size_t rect_filter_work_size(int out_rows, int w, int r) {
   const std::size_t k = 2 * static_cast<std::size_t>(r) + 1;
   return static_cast<std::size_t>(out_rows) * static_cast<std::size_t>(w + 2 * r) +
-         (k + 1) * static_cast<std::size_t>(w);
+         (k + 1) * static_cast<std::size_t>(w + r);
 }
 
 // Bytes of scratch rect_filter needs for an h x w source and radius r.

@@ -35,6 +35,15 @@ struct LineParams {
   int exit_min_run_px{8};
   //! Widest dark run of one ROI row that is still the path alone (wider rows hold a branch) in [px]
   int max_path_width_px{70};
+  //! Radius of the square closing (max, then min) of the filtered ROI that estimates the floor's
+  //! light around each pixel: it fills dark shapes narrower than 2r + 1 px (the tape, a branch)
+  //! and keeps wider ones (a shadow, a darker part of the floor), so that a pixel is dark when it
+  //! is darker than the floor around it, not darker than the ROI overall. 0 = off: one Otsu
+  //! threshold for the whole ROI (the original demo's), in [px]
+  int shading_radius_px{30};
+  //! With shading on, a pixel is dark when its grey is below this fraction of the floor's light
+  //! around it, in [1]
+  double max_tape_ratio{0.45};
 };
 
 //! Throws std::invalid_argument naming the first field that is out of range and its value.
@@ -42,5 +51,8 @@ void validate(const LineParams& params);
 
 //! Pixels around the ROI that the blur, erosion and dilation read, in [px].
 int filter_margin_px(const LineParams& params) noexcept;
+
+//! max_tape_ratio in 1/256: a pixel is dark when 256 grey < this x the floor's light, in [1/256].
+int tape_ratio_256(const LineParams& params) noexcept;
 
 }  // namespace agv::line

@@ -73,12 +73,14 @@ class LinePipeline {
 
  private:
   void resize_scratch();
+  void resize_shading();
+  void shade_and_binarize(LineObservation& out) noexcept;
 
   LineParams params_;
   CodePath code_path_{CodePath::best};
   bool use_avx2_{false};   // AVX2 chosen and present; set by set_code_path
   cv::Rect roi_;            // in the frame
-  cv::Rect crop_;           // ROI plus filter margin, clipped to the frame, widened (vector_columns)
+  cv::Rect crop_;           // ROI plus filter margin, clipped to the frame, widened to vectors
   cv::Rect erode_region_;   // the crop's columns, the ROI's rows plus the dilation's margin
   cv::Mat gray_;            // crop
   cv::Mat blurred_;         // crop: a view of the interior of erode_pad_
@@ -92,13 +94,24 @@ class LinePipeline {
   std::vector<std::uint8_t> dilate_pad_;
   std::vector<std::uint8_t> dilate_work_;
   std::vector<std::uint16_t> blur_sums_;
+  cv::Mat floor_full_;                     // the ROI's rows, vector_cols_ wide
+  cv::Mat floor_;                          // ROI: the floor's light (shading on), in floor_full_
+  int vector_cols_{0};                     // the ROI's width in whole vectors, within the slack
+  cv::Mat shade_in_;                       // ROI: filtered_, a view of the interior of shade_pad_
+  cv::Mat shade_max_;                      // ROI: a view of the interior of shade_min_pad_
+  std::vector<std::uint8_t> shade_pad_;
+  std::vector<std::uint8_t> shade_min_pad_;
+  std::vector<std::uint8_t> shade_work_;
+  std::vector<std::uint16_t> column_depth_;  // dark pixels' depth below the floor per column
+  std::vector<std::uint16_t> column_floor_;  // the floor's light over the dark pixels per column
   std::vector<int> row_n_;                 // dark pixels per ROI row
   std::vector<int> column_n_;              // dark pixels per ROI column
   std::vector<std::uint8_t> column_8_;     // the same, gathered in bytes
 };
 
 //! The plain full-frame version, the reference the fast pipeline must equal: full-frame grey,
-//! blur, n x 3x3 erosion, m x 3x3 dilation, then Otsu over the ROI of the result. Allocates.
+//! blur, n x 3x3 erosion, m x 3x3 dilation, then over the ROI of the result either Otsu or, with
+//! shading on, the ratio to its closing (cv::dilate then cv::erode with the square). Allocates.
 //! filtered_roi and binary_roi, when given, receive copies of the filtered and binary ROI.
 FrameStatus process_reference(const cv::Mat& frame, const LineParams& params,
                               LineObservation& out, cv::Mat* filtered_roi = nullptr,
