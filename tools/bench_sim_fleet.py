@@ -50,7 +50,12 @@ def place_robots(world: SimWorld, path: np.ndarray, count: int) -> None:
             world.add_robot(float(x), float(y), heading)
 
 
-def run(count: int, sim_s: float, seed: int) -> dict[str, float]:
+def _finite_or_none(value: float) -> float | None:
+    """JSON has no infinity: None for a value that is not finite (one robot: no closest)."""
+    return value if math.isfinite(value) else None
+
+
+def run(count: int, sim_s: float, seed: int) -> dict[str, float | None]:
     """Drive `count` robots for sim_s of simulated time; return the timing figures."""
     world = SimWorld(load_map(loop_map_path()), seed=seed)
     path = loop_polyline(world)
@@ -87,9 +92,14 @@ def run(count: int, sim_s: float, seed: int) -> dict[str, float]:
         "wall_s_per_sim_s": wall_s / world.time_s,
         "cpu_s_per_sim_s": cpu_s / world.time_s,
         "render_ms_mean": 1e3 * sum(render_s) / max(frames, 1),
-        "closest_approach_mm": world.closest_approach_mm,
+        "closest_approach_mm": _finite_or_none(world.closest_approach_mm),
         "contacts": len(world.contacts),
     }
+
+
+def _number(value: float | None) -> float:
+    """A table cell: infinity for None."""
+    return math.inf if value is None else value
 
 
 def main() -> None:
@@ -107,7 +117,7 @@ def main() -> None:
         print(
             f"{r['robots']:>6} {r['sim_s']:>6.1f} {r['wall_s_per_sim_s']:>8.3f}"
             f" {r['cpu_s_per_sim_s']:>8.3f} {r['render_ms_mean']:>8.2f}"
-            f" {r['closest_approach_mm']:>10.1f}"
+            f" {_number(r['closest_approach_mm']):>10.1f}"
         )
     if args.json:
         print(json.dumps({"rate_hz": RATE_HZ, "runs": runs}))

@@ -215,3 +215,16 @@ def test_overlapping_footprints_are_one_contact_until_they_part():
     drive(w, {0: (0.0, 0.0), 1: (0.0, 0.0)}, 0.1)
     drive(w, {1: (0.8, 0.8)}, 2.0)
     assert len(w.contacts) == 2
+
+
+@pytest.mark.parametrize("gap_mm", [280.0, 500.0])
+def test_a_robot_ahead_on_the_tape_leaves_the_line_follower_s_view_alone(gap_mm):
+    """The line pipeline looks at the floor just ahead: a robot one block ahead (centres 280 mm
+    apart, 60 mm between the footprints) is above the rows it reads."""
+    from agv import _core
+
+    pipeline = _core.LinePipeline()
+    _, frame, bare = body_view([Pose(-300.0 + gap_mm, -400.0, 0.0)])
+    assert not np.array_equal(frame, bare)  # it is in the picture, above the rows read
+    seen = [pipeline.process(f) for f in (bare, frame)]
+    assert len({(o.error, o.junction, o.far_exit, o.dark_px) for o in seen}) == 1

@@ -226,7 +226,8 @@ class SimWorld:
         return max(1, math.ceil(dt_s / self.config.physics_dt_s - 1e-9)) if dt_s > 0 else 0
 
     def step(self, dt_s: float) -> None:
-        """Advance the simulation by dt_s in equal physics steps of at most physics_dt_s."""
+        """Advance every robot by dt_s in equal physics steps of at most physics_dt_s (the
+        footprints measured after each)."""
         n = self.physics_steps(dt_s)
         with self._lock:
             for k in range(n):
