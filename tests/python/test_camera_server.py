@@ -1,8 +1,12 @@
 """The camera server over real HTTP on loopback: sim and file backends, health, bad parameters."""
 
+import contextlib
+import json
+import socket
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import cv2
@@ -14,6 +18,7 @@ from agv.camera import (
     BackendError,
     FileBackend,
     Picamera2Backend,
+    create_server,
     make_backend,
     serve_in_background,
     start_sim_camera_server,
@@ -244,11 +249,182 @@ def test_the_in_process_server_logs_failures_but_not_each_answer(caplog, tmp_pat
             raise RuntimeError("sensor on fire")
 
     (image, _) = write_images(tmp_path)
-    with caplog.at_level("INFO", logger="werkzeug"), serve_in_background(Broken(image)) as server:
+    with caplog.at_level("INFO", logger="agv.camera"), serve_in_background(Broken(image)) as server:
         assert requests.get(f"{server.url}/healthz", timeout=5).status_code == 200
         failed = requests.get(f"{server.url}/capture", timeout=5)
     assert failed.status_code == 500 and failed.json()["error"]["code"] == "internal_error"
     assert "sensor on fire" not in failed.text  # the details stay in the server's log
-    lines = [record.getMessage() for record in caplog.records if record.name == "werkzeug"]
+    lines = [record.getMessage() for record in caplog.records if record.name == "agv.camera"]
     assert not any("/healthz" in line for line in lines), lines
     assert any("/capture" in line and "500" in line for line in lines), lines
+    tracebacks = [record.exc_text or "" for record in caplog.records]
+    assert any("sensor on fire" in text for text in tracebacks)
+
+
+# The bounds of the server, over raw sockets: the deadline per request, the limits of the
+# request's head, the methods, the cap on open connections.
+
+
+@pytest.fixture
+def image_file(tmp_path: Path) -> Path:
+    return write_images(tmp_path)[0]
+
+
+def address(server) -> tuple[str, int]:
+    host, port = server.url.removeprefix("http://").rsplit(":", 1)
+    return host, int(port)
+
+
+def read_until_closed(sock: socket.socket, limit_s: float = 5.0) -> bytes:
+    """Everything the server sends until it closes the connection (at most limit_s)."""
+    sock.settimeout(limit_s)
+    data = b""
+    while chunk := sock.recv(65536):
+        data += chunk
+    return data
+
+
+def exchange(server, request: bytes) -> tuple[int, dict[str, str], bytes]:
+    """Send raw bytes, read the answer until the server closes: status, headers, body."""
+    with socket.create_connection(address(server), timeout=5) as sock:
+        sock.sendall(request)
+        data = read_until_closed(sock)
+    head, _, body = data.partition(b"\r\n\r\n")
+    status_line, *lines = head.decode("latin-1").split("\r\n")
+    headers = dict(line.split(": ", 1) for line in lines)
+    return int(status_line.split()[1]), headers, body
+
+
+def test_a_client_dripping_its_headers_is_cut_off_at_the_deadline(image_file):
+    """Each byte comes well within the timeout, but the request as a whole does not."""
+    with serve_in_background(FileBackend(image_file), timeout_s=0.6) as server:
+        with socket.create_connection(address(server), timeout=5) as sock:
+            start = time.monotonic()
+            sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")
+            answer = b""
+            with pytest.raises(OSError):  # the server closed: a reset, or a broken pipe
+                for _ in range(100):  # 10 s of dripping, were it not cut off
+                    sock.sendall(b"X")
+                    time.sleep(0.1)
+                    sock.setblocking(False)
+                    with contextlib.suppress(BlockingIOError):
+                        answer += sock.recv(1024)
+                        if answer == b"":
+                            raise ConnectionResetError("closed")
+                    sock.setblocking(True)
+            cut_after_s = time.monotonic() - start
+        # meanwhile the server still answers others at once
+        assert requests.get(f"{server.url}/healthz", timeout=5).status_code == 200
+    assert 0.5 <= cut_after_s < 2.5, cut_after_s
+    assert answer == b""  # no answer to half a request: the connection is just closed
+
+
+def test_a_silent_connection_is_closed_after_the_timeout(image_file, caplog):
+    with (
+        caplog.at_level("WARNING", logger="agv.camera"),
+        serve_in_background(FileBackend(image_file), timeout_s=0.4) as server,
+        socket.create_connection(address(server), timeout=5) as sock,
+    ):
+        start = time.monotonic()
+        assert read_until_closed(sock) == b""
+        closed_after_s = time.monotonic() - start
+    assert 0.3 <= closed_after_s < 2.0, closed_after_s
+    assert any("timed out" in record.getMessage() for record in caplog.records)
+
+
+def test_a_kept_alive_connection_serves_several_requests_and_idles_out_quietly(image_file, caplog):
+    with (
+        caplog.at_level("INFO", logger="agv.camera"),
+        serve_in_background(FileBackend(image_file), timeout_s=0.4) as server,
+        socket.create_connection(address(server), timeout=5) as sock,
+    ):
+        request = b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"
+        sock.sendall(request + request)
+        data = read_until_closed(sock)
+    assert data.count(b"HTTP/1.1 200 OK") == 2 and data.count(b'"status":"ok"') == 2
+    assert caplog.records == []  # neither the answers nor the idle close are logged
+
+
+def test_an_oversized_header_is_a_json_431(image_file):
+    with serve_in_background(FileBackend(image_file)) as server:
+        huge = b"X-Big: " + b"a" * 20000 + b"\r\n"
+        status, headers, body = exchange(server, b"GET /healthz HTTP/1.1\r\n" + huge + b"\r\n")
+        many = b"".join(b"X-%d: %d\r\n" % (i, i) for i in range(2000))
+        status_many, _, body_many = exchange(server, b"GET / HTTP/1.1\r\n" + many + b"\r\n")
+    assert status == status_many == 431 and headers["Content-Type"] == "application/json"
+    error = json.loads(body)["error"]
+    assert error["code"] == "request_header_fields_too_large" and "16384" in error["message"]
+    assert error["request_id"] == headers["X-Request-ID"] and headers["Connection"] == "close"
+    assert json.loads(body_many)["error"]["code"] == "request_header_fields_too_large"
+
+
+def test_an_oversized_request_line_is_a_json_414(image_file):
+    with serve_in_background(FileBackend(image_file)) as server:
+        line = b"GET /capture?width=" + b"1" * 9000 + b" HTTP/1.1\r\n"
+        status, headers, body = exchange(server, line + b"Host: x\r\n\r\n")
+        just_under = b"GET /healthz?pad=" + b"p" * 8000 + b" HTTP/1.1\r\nHost: x\r\n"
+        status_under, _, _ = exchange(server, just_under + b"Connection: close\r\n\r\n")
+    assert status == 414 and json.loads(body)["error"]["code"] == "uri_too_long"
+    assert "8192" in json.loads(body)["error"]["message"]
+    assert status_under == 200
+
+
+def test_a_garbled_request_line_is_a_json_400(image_file):
+    with serve_in_background(FileBackend(image_file)) as server:
+        status, headers, body = exchange(server, b"GET /healthz HTTP/1.1 extra\r\n\r\n")
+    error = json.loads(body)["error"]
+    assert status == 400 and error["code"] == "bad_request"
+    assert error["request_id"] == headers["X-Request-ID"]
+
+
+@pytest.mark.parametrize("method", ["POST", "PUT", "PATCH", "OPTIONS", "BREW"])
+def test_only_get_and_head_are_served_others_are_a_json_405(image_file, method):
+    with serve_in_background(FileBackend(image_file)) as server:
+        request = f"{method} /capture HTTP/1.1\r\nHost: x\r\nContent-Length: 16\r\n\r\n"
+        # the body is never read: it must not be taken for a second request on the connection
+        status, headers, body = exchange(server, request.encode() + b"GET / HTTP/1.1\r\n\r\n")
+    assert status == 405 and headers["Allow"] == "GET, HEAD"
+    assert headers["Content-Type"] == "application/json" and headers["Connection"] == "close"
+    error = json.loads(body)["error"]
+    assert error["code"] == "method_not_allowed" and error["request_id"] == headers["X-Request-ID"]
+
+
+def test_head_answers_the_headers_of_get_without_the_body(image_file):
+    with serve_in_background(FileBackend(image_file)) as server:
+        head = requests.head(f"{server.url}/capture", timeout=5)
+        get = requests.get(f"{server.url}/capture", timeout=5)
+    assert head.status_code == 200 and head.content == b""
+    assert head.headers["Content-Length"] == get.headers["Content-Length"] == str(len(get.content))
+    assert head.headers["Content-Type"] == "image/jpeg"
+    assert head.headers["Cache-Control"] == "no-store"
+
+
+def test_connections_over_the_cap_are_closed_at_once(image_file):
+    with serve_in_background(FileBackend(image_file), max_connections=2) as server:
+        held = [socket.create_connection(address(server), timeout=5) for _ in range(2)]
+        try:
+            time.sleep(0.2)  # both accepted, each holding its thread
+            with socket.create_connection(address(server), timeout=5) as extra:
+                start = time.monotonic()
+                assert read_until_closed(extra) == b""
+                assert time.monotonic() - start < 1.0
+        finally:
+            for sock in held:
+                sock.close()
+        deadline = time.monotonic() + 5
+        while True:  # the slots come back once the held connections end
+            try:
+                assert requests.get(f"{server.url}/healthz", timeout=2).status_code == 200
+                break
+            except requests.ConnectionError:
+                assert time.monotonic() < deadline
+                time.sleep(0.05)
+
+
+def test_the_server_refuses_bad_settings(image_file):
+    with pytest.raises(ValueError, match="timeout_s=0"):
+        create_server(FileBackend(image_file), port=0, timeout_s=0)
+    with pytest.raises(ValueError, match="jpeg_quality=101"):
+        create_server(FileBackend(image_file), port=0, jpeg_quality=101)
+    with pytest.raises(ValueError, match="max_connections=0"):
+        create_server(FileBackend(image_file), port=0, max_connections=0)

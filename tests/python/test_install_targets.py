@@ -65,13 +65,15 @@ report(code=code)
 """
 
 CAMERA = """
-import sys
+import sys, urllib.request
 import agv, agv.camera.__main__
-from agv.camera import create_app, make_backend
-client = create_app(make_backend("file", image=sys.argv[2])).test_client()
-capture, health = client.get("/capture?width=320"), client.get("/healthz")
-report(capture=[capture.status_code, capture.mimetype, len(capture.data)],
-       health=health.status_code, version=agv.__version__)
+from agv.camera import make_backend, serve_in_background
+with serve_in_background(make_backend("file", image=sys.argv[2])) as server:
+    with urllib.request.urlopen(server.url + "/capture?width=320", timeout=10) as capture:
+        photo = [capture.status, capture.headers["Content-Type"], len(capture.read())]
+    with urllib.request.urlopen(server.url + "/healthz", timeout=10) as health:
+        healthy = health.status
+report(capture=photo, health=healthy, version=agv.__version__)
 """
 
 
@@ -153,18 +155,23 @@ def test_the_robot_loop_on_the_jetank_imports_only_its_extra(tmp_path: Path) -> 
     assert (tmp_path / "report" / "report.json").is_file()
 
 
-def test_the_camera_server_needs_neither_torch_nor_the_cxx_core(tmp_path: Path) -> None:
+def test_the_camera_server_needs_neither_torch_nor_flask_nor_the_cxx_core(tmp_path: Path) -> None:
     image = tmp_path / "frame.jpg"
     image.write_bytes((REPO / "docs" / "images" / "remote_preview.jpg").read_bytes())
     blocked = {"torch", "agv._core", "shapely", "ruckig", "yaml", "requests", "matplotlib"}
     blocked |= {"smbus2", "serial", "gi", "tqdm", "gunicorn", "jsonschema", "paho"}
+    blocked |= {"flask", "werkzeug", "jinja2", "itsdangerous", "click", "blinker"}
     result, _ = run_child(CAMERA, blocked, str(image))
     assert result["capture"][:2] == [200, "image/jpeg"] and result["capture"][2] > 1000
     assert result["health"] == 200
     assert result["attempts"] == ["agv._core"]  # agv's version then comes from the metadata
     assert result["version"] == distribution(PROJECT).version
     assert foreign_modules(result["loaded"], requirements_of({"camera"})) == []
-    assert "torch" not in result["loaded"]
+    assert not {"torch", "flask", "werkzeug"} & set(result["loaded"])
+    others = {
+        m for m in result["loaded"] if m not in OWN_PACKAGES and not m.startswith(BESIDE_EXTRAS)
+    }
+    assert others == {"cv2", "numpy"}
 
 
 def test_no_machine_but_the_edge_server_installs_torch() -> None:

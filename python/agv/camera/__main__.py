@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import sys
 
 from agv.camera.backends import BackendError, make_backend
-from agv.camera.server import create_app
+from agv.camera.server import CONNECTION_TIMEOUT_S, create_server
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,9 +21,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default loopback)")
     parser.add_argument("--port", type=int, default=8000)
     parser.add_argument("--quality", type=int, default=90, help="JPEG quality 1..100")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=CONNECTION_TIMEOUT_S,
+        help=f"seconds a request may take to arrive, and a connection may idle "
+        f"(default {CONNECTION_TIMEOUT_S:g})",
+    )
     args = parser.parse_args(argv)
     if not 1 <= args.quality <= 100:
         parser.error(f"--quality {args.quality} must be in 1..100")
+    if not args.timeout > 0:
+        parser.error(f"--timeout {args.timeout} must be > 0")
     try:
         source = make_backend(
             args.backend, image=args.image, map_path=args.map_path, seed=args.seed
@@ -29,8 +40,17 @@ def main(argv: list[str] | None = None) -> int:
     except BackendError as exc:
         print(f"agv.camera: {exc}", file=sys.stderr)
         return 2
-    print(f"agv.camera: backend {args.backend}, http://{args.host}:{args.port}/capture")
-    create_app(source, jpeg_quality=args.quality).run(host=args.host, port=args.port, threaded=True)
+    try:
+        server = create_server(
+            source, args.host, args.port, jpeg_quality=args.quality, timeout_s=args.timeout
+        )
+    except OSError as exc:
+        print(f"agv.camera: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    print(f"agv.camera: backend {args.backend}, http://{args.host}:{server.server_port}/capture")
+    with server, contextlib.suppress(KeyboardInterrupt):
+        server.serve_forever()
     return 0
 
 
