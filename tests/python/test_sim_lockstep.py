@@ -70,7 +70,7 @@ def run_threads(world: SimWorld, count: int) -> dict[int, list[float]]:
         except BaseException as error:  # pragma: no cover - reported below
             errors.append(error)
         finally:
-            lockstep.leave(i)
+            robot.clock.leave()  # type: ignore[attr-defined]
 
     threads = [threading.Thread(target=drive, args=(i, r)) for i, r in enumerate(robots)]
     for t in threads:

@@ -3,9 +3,11 @@
 Conservative lockstep as in discrete-event simulation (Chandy and Misra, "Distributed
 simulation", IEEE TSE 1979): time advances only to the earliest time an active robot asked to
 sleep until, and only once every active robot has asked, so each robot's loop sees the same
-world whatever the threads' speeds. A robot that waits for work is marked idle and holds
-nobody back; when every robot is idle, time follows the wall clock ("wall") or jumps to the
-earliest wake-up ("jump").
+world whatever the threads' speeds (within one instant the robots act in the threads' order:
+an object one places is seen by another's frame of that instant or of the next). A robot that
+waits for work is marked idle and holds nobody back (it wakes once its time has passed, maybe
+later); when every robot is idle, time follows the wall clock ("wall") or jumps to the
+earliest wake-up ("jump"). A robot whose loop ends must leave, or time waits for it forever.
 """
 
 from __future__ import annotations

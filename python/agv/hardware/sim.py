@@ -92,6 +92,11 @@ class SimClock:
         if self._lockstep is not None:
             self._lockstep.set_idle(self.index, idle)
 
+    def leave(self) -> None:
+        """The robot's loop has ended: time waits for it no more (nothing without a lockstep)."""
+        if self._lockstep is not None:
+            self._lockstep.leave(self.index)
+
     @contextmanager
     def idle(self) -> Iterator[None]:
         """The robot is idle inside the block (it waits for work), active again after."""
