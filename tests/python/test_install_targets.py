@@ -177,11 +177,7 @@ def test_the_camera_server_needs_neither_torch_nor_flask_nor_the_cxx_core(tmp_pa
 def test_no_machine_but_the_edge_server_installs_torch() -> None:
     robot, camera = requirements_of({"robot", "gst"}), requirements_of({"camera"})
     assert not {"torch", "flask", "werkzeug", "gunicorn"} & robot
-    assert camera == {"flask", "werkzeug", "jinja2", "itsdangerous", "click", "blinker"} | {
-        "markupsafe",
-        "numpy",
-        "opencv-python-headless",
-    }
+    assert camera == {"numpy", "opencv-python-headless"}  # http.server serves the photos
     assert {"torch", "flask", "shapely", "gunicorn"} <= requirements_of({"edge"})
 
 
