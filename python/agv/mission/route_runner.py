@@ -35,7 +35,7 @@ from agv.vision import LineObservation
 
 UNUSABLE_MAX_MM = 400.0  # the longest stretch of all-dark views driven through on the map
 BLIND_CLOSE_FRAMES = 3  # frames without a path that close a turn the dead reckoning completed
-DEPARTURE_MM = 40.0  # the dead reckoning this far off the leg's tape: the line is not the tape
+DEPARTURE_MM = 25.0  # the dead reckoning this far off the leg's tape: the line is not the tape
 RETURNED_MM = 10.0  # ... and back on it this close
 
 
@@ -117,7 +117,7 @@ def follow_leg(ctx: DriveContext, leg: Leg) -> Behaviour:
             continue
         fix = yield from _to_junction(ctx, guide, step, fix)
         if step.action == Action.STRAIGHT:
-            yield from _pass_straight(ctx, step, fix)
+            yield from _pass_straight(ctx, step, fix, guide.leg)
         else:
             fix = yield from _turn_at(ctx, step)
     yield from _to_terminal(ctx, guide, fix)
@@ -141,7 +141,7 @@ class _Follow:
         self.lost_frames = 0
         self.command: WheelCommand = STAND_AND_LOOK
         self.unusable_from_mm: float | None = None  # travel where the view went all dark
-        self.departed = False  # steering back to the map's tape (see _departed)
+        self.departed_from_mm: float | None = None  # travel where it left the map's tape
 
     def step(self, tick: TickInput, speed_mm_s: float, s_mm: float = 0.0) -> bool:
         """Update self.command (s_mm: the arc position on the leg); False when the line has
@@ -151,6 +151,9 @@ class _Follow:
         if obs is None:
             self._stand_for_the_camera(tick, control)
             return True
+        if self._departed(tick):  # the camera led away from the map's tape: a shadow's edge
+            self.command = self._map_command(tick)
+            return True
         if not obs.path_found:
             if self._drive_through(tick, obs):
                 return True
@@ -159,9 +162,6 @@ class _Follow:
             return self.lost_frames < self.ctx.config.line_lost.lost_frames
         self.lost_frames = 0
         self.unusable_from_mm = None
-        if self._departed():  # the "line" led away from the map's tape: a shadow's edge
-            self.command = self._map_command(tick)
-            return True
         reference, curvature = 0.0, 0.0
         if self.curve is not None:
             reference = self.curve.expected_error(s_mm)
@@ -191,16 +191,22 @@ class _Follow:
         self.command = self._map_command(tick)
         return True
 
-    def _departed(self) -> bool:
+    def _departed(self, tick: TickInput) -> bool:
         """The dead reckoning has left the leg's tape by DEPARTURE_MM (and not yet come back
-        within RETURNED_MM): what the camera follows there is not the tape."""
+        within RETURNED_MM, nor driven UNUSABLE_MAX_MM so): what the camera follows there, or
+        does not see, is not the tape."""
         if self.leg is None:
             return False
         pose = self.ctx.dr.pose
         x_mm, y_mm, _ = nearest_on_polyline(self.leg.polyline_mm, pose.x_mm, pose.y_mm)
         off_mm = math.hypot(x_mm - pose.x_mm, y_mm - pose.y_mm)
-        self.departed = off_mm > (RETURNED_MM if self.departed else DEPARTURE_MM)
-        return self.departed
+        departed = off_mm > (RETURNED_MM if self.departed_from_mm is not None else DEPARTURE_MM)
+        if not departed:
+            self.departed_from_mm = None
+            return False
+        if self.departed_from_mm is None:
+            self.departed_from_mm = tick.travelled_mm
+        return tick.travelled_mm - self.departed_from_mm <= UNUSABLE_MAX_MM
 
     def _map_command(self, tick: TickInput) -> WheelCommand:
         """Steer at the approach speed toward the leg's line as the map and the dead reckoning
@@ -335,11 +341,12 @@ def _correct_before(dr: DeadReckoning, step: RouteStep, behind_mm: float) -> Non
     dr.correct(x_mm - behind_mm * c, y_mm - behind_mm * s, step.heading_in_rad)
 
 
-def _pass_straight(ctx: DriveContext, step: RouteStep, fix: MapFix) -> Behaviour:
-    """Follow on across the junction until its branch has left the camera's view."""
+def _pass_straight(ctx: DriveContext, step: RouteStep, fix: MapFix, leg: Leg) -> Behaviour:
+    """Follow on across the junction until its branch has left the camera's view (the branch
+    must not lead the robot off the leg's tape)."""
     cfg = ctx.config
     end_mm = step.distance_mm - cfg.junction.junction_gone_mm + cfg.junction.window_mm / 4.0
-    follow = _Follow(ctx)
+    follow = _Follow(ctx, leg)
     while True:
         tick: TickInput = yield follow.command
         if fix.s_at(tick.travelled_mm) >= end_mm:
