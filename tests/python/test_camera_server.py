@@ -397,6 +397,7 @@ def test_head_answers_the_headers_of_get_without_the_body(image_file):
     assert head.headers["Content-Length"] == get.headers["Content-Length"] == str(len(get.content))
     assert head.headers["Content-Type"] == "image/jpeg"
     assert head.headers["Cache-Control"] == "no-store"
+    assert get.headers["Server"] == "agv-camera"  # no Python version given away
 
 
 def test_connections_over_the_cap_are_closed_at_once(image_file):

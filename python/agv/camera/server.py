@@ -88,8 +88,11 @@ class CameraRequestHandler(BaseHTTPRequestHandler):
     server: CameraHTTPServer
     protocol_version = "HTTP/1.1"
     server_version = "agv-camera"
-    sys_version = ""
     request_id = ""
+
+    def version_string(self) -> str:
+        """The Server header: the name alone (no Python version)."""
+        return self.server_version
 
     def setup(self) -> None:
         """Read the connection through the deadline reader."""
