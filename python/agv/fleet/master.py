@@ -21,7 +21,7 @@ from typing import Any, Protocol
 from agv.edge_client import Delivery, EdgeError
 from agv.fleet.orders import Journey, order_message
 from agv.fleet.traffic import Traffic
-from agv.map import CellMap, plan_path
+from agv.map import CellMap, Leg, leg_along, plan_path
 from agv.vda5050.link import Link
 from agv.vda5050.messages import Headers
 from agv.vda5050.topics import all_robots, topic
@@ -105,6 +105,7 @@ class Master:
         self._lock = threading.RLock()
         self._changed = threading.Event()
         self._journeys = 0
+        self._ways: dict[tuple[str, str], Leg] = {}
 
     # -- messages ----------------------------------------------------------------------------
 
@@ -270,15 +271,24 @@ class Master:
         elif self.traffic.holder.get(source) is None:
             self._journey(view, plan_path(self.cell_map, view.last_node, source), None, False)
         elif view.last_node in self.cell_map.destinations.values():
-            parking = self._free_parking()
+            parking = self._free_parking(view.last_node)
             if parking is not None:  # make room at the destination while the source is taken
                 self._journey(view, plan_path(self.cell_map, view.last_node, parking), None, False)
 
-    def _free_parking(self) -> str | None:
-        """A dead end that is neither the source nor a destination, held by nobody."""
+    def _free_parking(self, node: str) -> str | None:
+        """The nearest dead end from the node that is neither the source nor a destination,
+        held by nobody (on a one-way loop the nearest is also the one whose way crosses the
+        fewest other robots' ways out of the source)."""
         taken = {self.cell_map.source, *self.cell_map.destinations.values()}
         free = [n for n in self.traffic.safe_stops - taken if self.traffic.holder.get(n) is None]
-        return min(free) if free else None
+        return min(free, key=lambda n: (self._way_mm(node, n), n)) if free else None
+
+    def _way_mm(self, start: str, goal: str) -> float:
+        """The length of the planned way between two nodes (cached)."""
+        key = (start, goal)
+        if key not in self._ways:
+            self._ways[key] = leg_along(self.cell_map, plan_path(self.cell_map, start, goal))
+        return self._ways[key].length_mm
 
     def _actions_pending(self, view: RobotView, journey: Journey) -> bool:
         return any(

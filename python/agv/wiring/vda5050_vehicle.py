@@ -1,12 +1,15 @@
 """The mission as a VDA 5050 vehicle: the agent's node paths become the mission's legs (with a
 U-turn first when a leg starts behind the robot), `pick` and `drop` the mission's arm motions
-with the visual fix at the tape end, and a pause the mission's hold."""
+with the visual fix at the tape end, and a pause the mission's hold. Each node of a leg is
+reported as the robot's body clears it (by the dead reckoning's travel along the leg), not all
+at the leg's end, so a master control can free the blocks behind it while it drives on."""
 
 from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Generator
+from typing import Any
 
 from agv.edge_client import Delivery, EdgeError
 from agv.hardware.interface import HardwareError
@@ -19,6 +22,7 @@ from agv.mission.ticks import MissionAbortError
 from agv.vda5050.agent import VehicleError
 
 FAILURES = (MissionAbortError, EdgeError, PlacementError, HardwareError, RouteError)
+CLEAR_MM = 140.0  # past a node by half a body length and a margin: its rear is clear of it
 
 
 class MissionVehicle:
@@ -59,14 +63,13 @@ class MissionVehicle:
             self._face(leg)
             ctx = self.runner.context(self.result.index)
             ctx.change(MissionState.FOLLOW, f"order: {' -> '.join(nodes)}")
-            self.runner.drive(follow_leg(ctx, leg), self.result)
+            passed = _NodeReports(leg, nodes, on_node, self.runner.dr.travelled_mm)
+            self.runner.drive(passed.around(follow_leg(ctx, leg), self.runner), self.result)
         except FAILURES as err:
             self.runner.wheels.stop()
             raise VehicleError(str(err)) from err
         self.last_leg = leg
-        for node in nodes[1:]:
-            if not on_node(node):
-                return
+        passed.report_all()
 
     def _face(self, leg: Leg) -> None:
         """A U-turn when the leg starts more than 90 degrees from where the robot faces."""
@@ -121,3 +124,38 @@ class MissionVehicle:
         self.runner.wheels.stop()
         self._go.wait()
         return self.runner.robot.clock.now_s() - started
+
+
+class _NodeReports:
+    """Calls on_node for each node of a leg once the robot has driven CLEAR_MM past it (the
+    end node when the leg is done); after on_node says stop, no more."""
+
+    def __init__(
+        self, leg: Leg, nodes: list[str], on_node: Callable[[str], bool], travelled0_mm: float
+    ) -> None:
+        at = {step.junction: step.distance_mm for step in leg.steps}
+        self.pending = [(n, at.get(n, math.inf)) for n in nodes[1:]]
+        self.on_node, self.travelled0_mm = on_node, travelled0_mm
+        self.stopped = False
+
+    def around(
+        self, behaviour: Generator[Any, Any, Any], runner: MissionRunner
+    ) -> Generator[Any, Any, Any]:
+        """The behaviour, reporting the nodes passed after every tick."""
+        command = next(behaviour)
+        while True:
+            tick = yield command
+            self._report(runner.dr.travelled_mm - self.travelled0_mm)
+            try:
+                command = behaviour.send(tick)
+            except StopIteration as stop:
+                return stop.value
+
+    def _report(self, along_mm: float) -> None:
+        while self.pending and not self.stopped and along_mm >= self.pending[0][1] + CLEAR_MM:
+            self.stopped = not self.on_node(self.pending.pop(0)[0])
+
+    def report_all(self) -> None:
+        """The leg is done: every node not yet reported, in order."""
+        while self.pending and not self.stopped:
+            self.stopped = not self.on_node(self.pending.pop(0)[0])
