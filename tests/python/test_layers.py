@@ -50,6 +50,15 @@ LAYER_TABLE = """
     # the fleet's master control, beside the robot loop
     agv.fleet            agv.map agv.vda5050 agv.edge_client
     agv.fleet.dashboard  agv.fleet agv.map agv.vda5050
+    # the fleet in the simulated cell: the robots' missions, the servers, the report
+    agv.fleet.cell       agv.fleet agv.map agv.edge_client agv.sim
+    agv.fleet.robots     agv.fleet agv.fleet.cell agv.config agv.edge_client agv.hardware
+                         agv.hardware.sim agv.mission agv.runtime agv.sim agv.vda5050 agv.wiring
+    agv.fleet.session    agv.fleet agv.fleet.cell agv.fleet.robots agv.config agv.edge_client
+                         agv.hardware agv.map agv.sim agv.vda5050 agv.wiring
+    agv.fleet.report     agv.fleet agv.fleet.session agv.map agv.report
+    agv.fleet.__main__   agv.fleet agv.fleet.cell agv.fleet.dashboard agv.fleet.report
+                         agv.fleet.session agv.config agv.map agv.sim agv.vda5050 agv.wiring
     # the edge server knows nothing of agv or arm; edge/__init__.py: create_app
     edge.errors
     edge.config
