@@ -429,3 +429,17 @@ def test_the_server_refuses_bad_settings(image_file):
         create_server(FileBackend(image_file), port=0, jpeg_quality=101)
     with pytest.raises(ValueError, match="max_connections=0"):
         create_server(FileBackend(image_file), port=0, max_connections=0)
+
+
+def test_command_line_refuses_a_bad_timeout_and_a_taken_port(image_file, capsys):
+    from agv.camera.__main__ import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--backend", "file", "--image", str(image_file), "--timeout", "0"])
+    assert exit_info.value.code == 2 and "--timeout 0.0 must be > 0" in capsys.readouterr().err
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code = main(["--backend", "file", "--image", str(image_file), "--port", str(port)])
+    assert code == 2 and f"cannot listen on 127.0.0.1:{port}" in capsys.readouterr().err
