@@ -14,6 +14,8 @@ import requests
 from edge_fixtures import render_scene, serve_app, shared_model
 from flask import Flask
 from flask.testing import FlaskClient
+from werkzeug.datastructures import FileStorage
+from werkzeug.test import encode_multipart
 
 from edge import create_app
 
@@ -40,12 +42,21 @@ def error_of(response: Any, status: int, code: str) -> str:
     return str(response.get_json()["error"]["message"])
 
 
+def post_form(
+    client: FlaskClient, fields: dict[str, tuple[bytes, str] | str], path: str = "/v1/delivery"
+) -> Any:
+    """Post a multipart form encoded in memory (the test client's own encoding spools a large
+    body to a temporary file that it leaves for the garbage collector to close)."""
+    values = {
+        name: FileStorage(io.BytesIO(v[0]), filename=v[1], name=name) if isinstance(v, tuple) else v
+        for name, v in fields.items()
+    }
+    boundary, body = encode_multipart(values)
+    return client.post(path, data=body, content_type=f"multipart/form-data; boundary={boundary}")
+
+
 def test_a_multipart_form_with_one_file_is_analysed(client: FlaskClient, scene_jpeg: bytes) -> None:
-    response = client.post(
-        "/v1/delivery",
-        data={"image": (io.BytesIO(scene_jpeg), "photo.jpg", "image/jpeg")},
-        content_type="multipart/form-data",
-    )
+    response = post_form(client, {"image": (scene_jpeg, "photo.jpg")})
     assert response.status_code == 200, response.get_data(as_text=True)
     assert response.get_json()["destination"] == 2
 
@@ -98,17 +109,12 @@ def test_a_type_that_is_not_a_taken_image_type_is_415(client: FlaskClient, kind:
 
 
 def test_a_form_needs_exactly_one_file(client: FlaskClient, scene_jpeg: bytes) -> None:
-    two = {"a": (io.BytesIO(scene_jpeg), "a.jpg"), "b": (io.BytesIO(scene_jpeg), "b.jpg")}
-    message = error_of(
-        client.post("/v1/delivery", data=two, content_type="multipart/form-data"),
-        400,
-        "bad_parameter",
-    )
+    two = post_form(client, {"a": (scene_jpeg, "a.jpg"), "b": (scene_jpeg, "b.jpg")})
+    message = error_of(two, 400, "bad_parameter")
     assert "exactly one file field" in message and "'a'" in message and "'b'" in message
-    none = client.post("/v1/delivery", data={"note": "hi"}, content_type="multipart/form-data")
+    none = post_form(client, {"note": "hi"})
     assert "this one 0" in error_of(none, 400, "bad_parameter")
-    empty = {"image": (io.BytesIO(b""), "empty.jpg")}
-    response = client.post("/v1/delivery", data=empty, content_type="multipart/form-data")
+    response = post_form(client, {"image": (b"", "empty.jpg")})
     assert "empty" in error_of(response, 400, "bad_parameter")
 
 
@@ -116,11 +122,7 @@ def test_the_413_names_the_limit_for_a_body_and_for_a_form(scene_jpeg: bytes) ->
     small = create_app({"model": shared_model(), "max_image_bytes": 1000}).test_client()
     for response in (
         small.post("/v1/delivery", data=scene_jpeg, content_type="image/jpeg"),
-        small.post(
-            "/v1/delivery",
-            data={"image": (io.BytesIO(scene_jpeg), "p.jpg")},
-            content_type="multipart/form-data",
-        ),
+        post_form(small, {"image": (scene_jpeg, "p.jpg")}),
     ):
         message = error_of(response, 413, "image_too_large")
         assert "1000 bytes" in message and "max_image_bytes" in message
