@@ -106,6 +106,7 @@ class Master:
         self._changed = threading.Event()
         self._journeys = 0
         self._ways: dict[tuple[str, str], Leg] = {}
+        self._asks: list[tuple[RobotView, FleetJob, list[int]]] = []  # for the edge server
 
     # -- messages ----------------------------------------------------------------------------
 
@@ -254,6 +255,9 @@ class Master:
                     self._advance(view)
             if self.traffic.deadlocked():
                 self.deadlocks += 1
+            asks, self._asks = self._asks, []
+        for view, job, exclude in asks:  # the edge server answers outside the lock: the
+            self._ask_edge(view, job, exclude)  # robots' states are followed meanwhile
 
     def _advance(self, view: RobotView) -> None:
         journey = view.journey
@@ -308,11 +312,26 @@ class Master:
         exclude = sorted(set(self.reserved) | occupied)
         if len(exclude) >= len(self.cell_map.destinations):
             return
+        self._asks.append((view, job, exclude))
+
+    def _ask_edge(self, view: RobotView, job: FleetJob, exclude: list[int]) -> None:
+        """Ask the edge server for the job's drop point; give the job to the robot if it still
+        stands at the source with nothing to do and the destination is still free."""
         try:
             delivery = self.edge.delivery(exclude=exclude)
         except EdgeError as err:
-            job.reason = str(err)
+            with self._lock:
+                job.reason = str(err)
             return  # no drop area in a free destination now: ask again next tick
+        with self._lock:
+            terminal = self.cell_map.destinations.get(delivery.destination)
+            still = job.status is JobStatus.QUEUED and view.job is None and not view.driving
+            still = still and view.online and view.last_node == self.cell_map.source
+            free = delivery.destination not in self.reserved and terminal is not None
+            if still and free and self.traffic.holder.get(terminal or "") is None:
+                self._give(view, job, delivery)
+
+    def _give(self, view: RobotView, job: FleetJob, delivery: Delivery) -> None:
         job.status, job.robot, job.destination = (
             JobStatus.ASSIGNED,
             view.serial,

@@ -162,7 +162,7 @@ def plot_fleet_paths(
         ax.plot(pts[:, 0], pts[:, 1], color=colour, linewidth=1.2, label=serial, zorder=2)
         ax.scatter(pts[:1, 0], pts[:1, 1], color=colour, marker="o", s=30, zorder=4)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="best", fontsize=8)
     ax.set_title("Paths driven by each robot (simulator's truth; o: start)")
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     _close(fig)
