@@ -114,6 +114,10 @@ def summary(run: FleetRun) -> dict[str, Any]:
         "makespan_s": round(last_s, 1),
         "min_separation_mm": _r(run.world.closest_approach_mm),
         "collisions": len(run.world.contacts),
+        "contacts": [
+            [round(t_s - run.master.started_s, 2), run.robots[i].serial, run.robots[j].serial]
+            for t_s, i, j in run.world.contacts
+        ],
         "deadlocks": run.master.deadlocks,
         "schema_errors": len(run.link.invalid),
         "messages": messages,

@@ -234,11 +234,16 @@ class Trace:
                 "path": journey.get("path"),
                 "released_to": journey.get("released_to"),
                 "waiting_for": robot["waiting_for"],
+                "errors": [
+                    f"{e['errorType']}: {e.get('errorDescription', '')}"
+                    for e in (robot["last_state"] or {}).get("errors", [])
+                ],
             }
             if self._last.get(robot["serial"]) != now:
                 self._last[robot["serial"]] = now
                 line = {"t_s": round(t_s, 2), "robot": robot["serial"], **now}
                 self._file.write(json.dumps(line) + "\n")
+                self._file.flush()  # readable while the run goes on (a stalled run, say)
 
     def close(self) -> None:
         """Flush and close the file."""
