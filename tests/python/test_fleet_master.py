@@ -83,21 +83,34 @@ def closest_approach_mm(
         time.sleep(0.005)
 
 
-def test_three_robots_deliver_every_job_without_meeting(broker: BrokerAccess) -> None:
-    edge = PaperEverywhere(seed=3)
-    master, agents, vehicles, link = fleet(broker, edge, jobs=6)
+def run_watched(
+    master: Master,
+    agents: list[Agent],
+    vehicles: dict[str, TrackVehicle],
+    link: Link,
+    timeout_s: float,
+) -> list[float]:
+    """Run the master until every job is done (or fail), the robots' closest approach sampled
+    all along; everything disconnected at the end. The sampled gaps."""
     gaps: list[float] = []
     stop = threading.Event()
     watcher = threading.Thread(target=closest_approach_mm, args=(vehicles, stop, gaps))
     watcher.start()
     try:
-        assert master.run(timeout_s=60), [(j.index, j.status, j.reason) for j in master.jobs]
+        assert master.run(timeout_s), [(j.index, j.status, j.reason) for j in master.jobs]
     finally:
         stop.set()
         watcher.join()
         for agent in agents:
             agent.disconnect()
         link.close()
+    return gaps
+
+
+def test_three_robots_deliver_every_job_without_meeting(broker: BrokerAccess) -> None:
+    edge = PaperEverywhere(seed=3)
+    master, agents, vehicles, link = fleet(broker, edge, jobs=6)
+    gaps = run_watched(master, agents, vehicles, link, timeout_s=60)
     assert all(j.status is JobStatus.DELIVERED for j in master.jobs)
     assert min(gaps) >= 270.0  # adjacent nodes are 280 mm apart: nobody ever closer
     dropped = sorted(p for v in vehicles.values() for p in v.drops if p is not None)
@@ -122,18 +135,7 @@ def test_a_refusal_from_the_edge_is_asked_again(broker: BrokerAccess) -> None:
 def test_four_robots_on_the_loop_map_deliver_and_park_without_meeting(broker: BrokerAccess) -> None:
     edge = PaperEverywhere(seed=7)
     master, agents, vehicles, link = fleet(broker, edge, jobs=8, cell=LOOP, starts=LOOP_STARTS)
-    gaps: list[float] = []
-    stop = threading.Event()
-    watcher = threading.Thread(target=closest_approach_mm, args=(vehicles, stop, gaps))
-    watcher.start()
-    try:
-        assert master.run(timeout_s=90), [(j.index, j.status, j.reason) for j in master.jobs]
-    finally:
-        stop.set()
-        watcher.join()
-        for agent in agents:
-            agent.disconnect()
-        link.close()
+    gaps = run_watched(master, agents, vehicles, link, timeout_s=90)
     assert all(j.status is JobStatus.DELIVERED for j in master.jobs)
     assert min(gaps) >= 240.0  # spurs and junctions are 250 mm apart at the closest
     assert len({j.robot for j in master.jobs}) >= 3 and master.deadlocks == 0
