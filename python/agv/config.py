@@ -1,4 +1,4 @@
-"""One typed configuration of the robot loop (DESIGN.md section 9): dataclasses, YAML/TOML, CLI.
+"""One typed configuration of the robot loop (docs/configuration.md): dataclasses, YAML/TOML, CLI.
 
 Every number has its unit in its name. `load_config(path)` reads a YAML or TOML file whose
 sections mirror the dataclasses; `apply_overrides(config, ["control.kp=1.2"])` applies
