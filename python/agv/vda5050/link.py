@@ -105,9 +105,11 @@ class Link:
         self._handlers: dict[str, tuple[str, Handler]] = {}
         self.on_invalid: Callable[[str, str, list[str]], None] = lambda *_a: None
         self._connected: queue.Queue[int] = queue.Queue()
+        self._subscribed: dict[int, threading.Event] = {}  # message id -> the broker's SUBACK
         self._lock = threading.Lock()
         self._client.on_connect = self._on_connect
         self._client.on_message = self._on_message
+        self._client.on_subscribe = self._on_subscribe
 
     def connect(self, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         """Connect and wait for the broker's answer; LinkError names the reason."""
@@ -135,11 +137,30 @@ class Link:
                 for topic_name, (kind, _h) in self._handlers.items():
                     self._client.subscribe(topic_name, qos=QOS[kind])
 
-    def listen(self, topic_name: str, kind: str, handler: Handler) -> None:
-        """Deliver every valid message of this kind arriving on the topic to the handler."""
+    def listen(
+        self, topic_name: str, kind: str, handler: Handler, timeout_s: float = CONNECT_TIMEOUT_S
+    ) -> None:
+        """Deliver every valid message of this kind arriving on the topic to the handler; returns
+        once the broker has confirmed the subscription (LinkError if it does not in time), so
+        that nothing sent from then on is missed."""
         with self._lock:
             self._handlers[topic_name] = (kind, handler)
-        self._client.subscribe(topic_name, qos=QOS[kind])
+        # not under the lock: the SUBACK may come (and set its event) before mid is known here
+        result, mid = self._client.subscribe(topic_name, qos=QOS[kind])
+        if result == mqtt.MQTT_ERR_NO_CONN:
+            return  # not connected yet: the connection subscribes to every handler's topic
+        if result != mqtt.MQTT_ERR_SUCCESS or mid is None:
+            raise LinkError(f"cannot subscribe to {topic_name}: {mqtt.error_string(result)}")
+        with self._lock:
+            confirmed = self._subscribed.setdefault(mid, threading.Event())
+        if not confirmed.wait(timeout_s):
+            raise LinkError(f"broker did not confirm the subscription to {topic_name}")
+        with self._lock:
+            self._subscribed.pop(mid, None)
+
+    def _on_subscribe(self, _c: Any, _u: Any, mid: int, _codes: Any, _p: Any) -> None:
+        with self._lock:
+            self._subscribed.setdefault(mid, threading.Event()).set()
 
     def _on_message(self, _c: Any, _u: Any, msg: mqtt.MQTTMessage) -> None:
         match = next(
