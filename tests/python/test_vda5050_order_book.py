@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from harness.scripted_master import order_message
 
 from agv.vda5050.messages import Headers, timestamp
 from agv.vda5050.order_book import OrderBook, Verdict
@@ -22,40 +23,11 @@ def order(
     released: int,
     first_sequence_id: int = 0,
     actions: dict[str, list[dict[str, Any]]] | None = None,
-    serial: str = "agv-1",
 ) -> dict[str, Any]:
-    """An order along `path` whose first `released` nodes are the base."""
-    actions = actions or {}
-    nodes, edges = [], []
-    for i, node_id in enumerate(path):
-        seq = first_sequence_id + 2 * i
-        nodes.append(
-            {
-                "nodeId": node_id,
-                "sequenceId": seq,
-                "released": i < released,
-                "actions": actions.get(node_id, []),
-            }
-        )
-        if i:
-            edges.append(
-                {
-                    "edgeId": f"{path[i - 1]}-{node_id}",
-                    "sequenceId": seq - 1,
-                    "released": i < released,
-                    "startNodeId": path[i - 1],
-                    "endNodeId": node_id,
-                    "actions": [],
-                }
-            )
-    message = Headers("master").next("order") | {
-        "serialNumber": serial,
-        "orderId": order_id,
-        "orderUpdateId": update_id,
-        "nodes": nodes,
-        "edges": edges,
-    }
-    return message
+    """An order for agv-1 along `path` whose first `released` nodes are the base."""
+    return order_message(
+        Headers("agv-1"), order_id, update_id, path, released, first_sequence_id, actions
+    )
 
 
 def drop(action_id: str = "drop-1", action_type: str = "drop") -> dict[str, Any]:

@@ -65,40 +65,10 @@ class ScriptedMaster:
         first_seq: int = 0,
         actions: dict[str, list[dict[str, Any]]] | None = None,
     ) -> None:
-        actions = actions or {}
-        nodes, edges = [], []
-        for i, node in enumerate(path):
-            seq = first_seq + 2 * i
-            nodes.append(
-                {
-                    "nodeId": node,
-                    "sequenceId": seq,
-                    "released": i < released,
-                    **(
-                        {"nodePosition": node_position(self.cell_map, node)}
-                        if node in self.cell_map.nodes
-                        else {}
-                    ),
-                    "actions": actions.get(node, []),
-                }
-            )
-            if i:
-                edges.append(
-                    {
-                        "edgeId": f"{path[i - 1]}-{node}",
-                        "sequenceId": seq - 1,
-                        "released": i < released,
-                        "startNodeId": path[i - 1],
-                        "endNodeId": node,
-                        "actions": [],
-                    }
-                )
-        message = self.headers.next("order") | {
-            "orderId": order_id,
-            "orderUpdateId": update,
-            "nodes": nodes,
-            "edges": edges,
-        }
+        """Send the order made by order_message (node positions from the map)."""
+        message = order_message(
+            self.headers, order_id, update, path, released, first_seq, actions, self.cell_map
+        )
         self.link.send(topic(self.serial, "order"), "order", message)
 
     def instant(self, action_type: str, action_id: str) -> None:
@@ -121,3 +91,41 @@ def status(state: dict[str, Any], action_id: str) -> str | None:
     return next(
         (a["actionStatus"] for a in state["actionStates"] if a["actionId"] == action_id), None
     )
+
+
+def order_message(
+    headers: Headers,
+    order_id: str,
+    update_id: int,
+    path: list[str],
+    released: int,
+    first_sequence_id: int = 0,
+    actions: dict[str, list[dict[str, Any]]] | None = None,
+    cell_map: CellMap | None = None,
+) -> dict[str, Any]:
+    """An order along `path` whose first `released` nodes are the base; sequence ids 2 i from
+    first_sequence_id for nodes, odd between; node positions from the map when given."""
+    actions = actions or {}
+    nodes, edges = [], []
+    for i, node in enumerate(path):
+        seq = first_sequence_id + 2 * i
+        where = (
+            {"nodePosition": node_position(cell_map, node)}
+            if cell_map is not None and node in cell_map.nodes
+            else {}
+        )
+        nodes.append(
+            {"nodeId": node, "sequenceId": seq, "released": i < released, **where,
+             "actions": actions.get(node, [])}
+        )  # fmt: skip
+        if i:
+            edges.append(
+                {"edgeId": f"{path[i - 1]}-{node}", "sequenceId": seq - 1, "released": i < released,
+                 "startNodeId": path[i - 1], "endNodeId": node, "actions": []}
+            )  # fmt: skip
+    return headers.next("order") | {
+        "orderId": order_id,
+        "orderUpdateId": update_id,
+        "nodes": nodes,
+        "edges": edges,
+    }
